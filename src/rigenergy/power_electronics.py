@@ -1,0 +1,20 @@
+"""Inverter (DC-AC) and DC-DC converter with constant efficiency [thesis 2.5]."""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def dc_power_W(p_ac_W, efficiency):
+    """DC-side power for AC-side power: drawn p/eta when motoring, p*eta when regenerating."""
+    return np.where(p_ac_W >= 0.0, p_ac_W / efficiency, p_ac_W * efficiency)
+
+
+def ac_power_W(p_dc_W, efficiency):
+    """Inverse of :func:`dc_power_W`."""
+    return np.where(p_dc_W >= 0.0, p_dc_W * efficiency, p_dc_W / efficiency)
+
+
+def auxiliary_battery_power_W(aux_power_W, dcdc_efficiency):
+    """Auxiliary consumers fed through the DC-DC converter."""
+    return aux_power_W / dcdc_efficiency
