@@ -21,6 +21,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+from numba.extending import register_jitable
 import pandas as pd
 
 from .errors import ConfigError
@@ -29,6 +30,7 @@ from .interp import bilinear
 RPM_TO_RADPS = np.pi / 30.0
 
 
+@register_jitable
 def envelope_torque_Nm(w_radps, max_torque_Nm, max_power_W, max_speed_radps):
     """Largest torque magnitude at speed w: min(T_max, P_max/|w|), zero beyond max speed."""
     w = np.abs(w_radps)
@@ -36,6 +38,7 @@ def envelope_torque_Nm(w_radps, max_torque_Nm, max_power_W, max_speed_radps):
     return np.where(w <= max_speed_radps * (1.0 + 1e-9), t, 0.0)
 
 
+@register_jitable
 def analytic_loss_W(t_Nm, w_radps, kc, ki, kw, c0):
     """Loss model; zero when the motor is idle (no torque, no speed)."""
     w = np.abs(w_radps)

@@ -22,10 +22,12 @@ inside the compiled dynamic kernel.
 from __future__ import annotations
 
 import numpy as np
+from numba.extending import register_jitable
 
 _EPS = 1e-9
 
 
+@register_jitable
 def torques_Nm(w_pump, w_turbine, phi_tab, psi_tab, xi_tab, rho_d5):
     """(T_pump, T_turbine) for non-negative speeds; ``rho_d5`` = fluid density * diameter^5."""
     forward = w_turbine <= w_pump
@@ -89,6 +91,7 @@ def inverse_table(tc) -> InverseTable:
     return _INVERSE_CACHE[key]
 
 
+@register_jitable
 def lockup_engagement(j_pump_kgm2, w_pump, j_turbine_kgm2, w_turbine):
     """Instantaneous lockup: common speed and the energy lost, (2.35) in discrete form."""
     w = (j_pump_kgm2 * w_pump + j_turbine_kgm2 * w_turbine) / (j_pump_kgm2 + j_turbine_kgm2)

@@ -1,0 +1,50 @@
+# rigenergy: energy study of battery-electric underground drill rigs.
+#
+#   snakemake --cores 2 report     # reports/report.html (and what it needs)
+#   snakemake --cores 2            # every result and the report (rule all)
+#
+# The study is configured in config/config.yaml; the library (src/rigenergy) does the work and
+# the rule scripts in workflow/scripts are thin adapters.
+
+from snakemake.utils import min_version, validate
+
+min_version("9.0")
+
+
+configfile: "config/config.yaml"
+
+
+validate(config, "workflow/schemas/config.schema.yaml")
+
+
+report: "workflow/report/workflow.rst"
+
+
+include: "workflow/rules/common.smk"
+
+
+localrules:
+    all,
+    report,
+    energy_breakdown,
+    html_report,
+
+
+rule all:
+    """Every simulation result (summaries and time series), the figures and the report."""
+    default_target: True
+    input:
+        simulate_targets("json"),
+        simulate_targets("parquet"),
+        "results/figures/energy_breakdown.png",
+        "reports/report.html",
+
+
+rule report:
+    """The self-contained HTML report, reports/report.html."""
+    input:
+        "reports/report.html",
+
+
+include: "workflow/rules/simulate.smk"
+include: "workflow/rules/report.smk"

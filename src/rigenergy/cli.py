@@ -1,0 +1,47 @@
+"""The ``rigenergy`` command line. Bad input: one line on stderr, exit status 2, no traceback."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from .errors import RigenergyError
+
+
+def _cmd_simulate(args) -> int:
+    from .io import to_json, write_table
+    from .simulate import simulate_files
+
+    summary, frame = simulate_files(args.vehicle, args.cycle, args.mode)
+    if args.out:
+        write_table(args.out, frame)
+    sys.stdout.write(to_json(summary))
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="rigenergy", description="Energy study of battery-electric drill rigs.")
+    sub = p.add_subparsers(dest="command", required=True)
+    s = sub.add_parser("simulate", help="simulate a vehicle over a drive cycle and print a JSON summary")
+    s.add_argument("--vehicle", required=True, help="vehicle parameter file (config/vehicles/*.yaml)")
+    s.add_argument("--cycle", required=True, help="drive cycle (YAML segments/route or CSV)")
+    s.add_argument("--mode", choices=["qss", "dynamic"], default="qss", help="quasi-static (backward) or dynamic (forward)")
+    s.add_argument("--out", help="write the time series to this CSV (or .parquet) file")
+    s.set_defaults(func=_cmd_simulate)
+    return p
+
+
+def main(argv=None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        return args.func(args)
+    except RigenergyError as exc:
+        print(f"rigenergy: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("rigenergy: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

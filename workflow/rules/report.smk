@@ -1,0 +1,36 @@
+# Stage 2: figures and the self-contained HTML report.
+
+
+rule energy_breakdown:
+    """Where the battery energy of the duty cycle goes, both modes side by side."""
+    input:
+        **duty_summaries(),
+        code=library_modules("figures", "io"),
+    output:
+        report(
+            "results/figures/energy_breakdown.png",
+            caption="../report/energy_breakdown.rst",
+            category="Energy",
+        ),
+    log:
+        "results/logs/energy_breakdown.log",
+    script:
+        "../scripts/energy_breakdown.py"
+
+
+rule html_report:
+    """reports/report.html: one self-contained file (figures embedded, no network)."""
+    input:
+        summaries=simulate_targets("json"),
+        energy_breakdown="results/figures/energy_breakdown.png",
+        code=library_modules("report", "io"),
+        template=str(LIBRARY / "templates" / "report.html.j2"),
+    output:
+        "reports/report.html",
+    params:
+        # the whole validated config: the report prints its digest, so any edit rebuilds it
+        config=config,
+    log:
+        "results/logs/report.log",
+    script:
+        "../scripts/report.py"
