@@ -42,33 +42,12 @@ from .motor import EfficiencyMap
 from .params import Vehicle
 from .qss import SimulationResult
 
-# compiled copies of the shared component functions (np.where on scalars gives 0-d arrays in
-# numba; the wrappers return plain floats)
-_tc_torques_c = tcm.torques_Nm            # plain numpy functions marked register_jitable
-_gear_out_c = gears.output_power_W
-_envelope_c = motor_mod.envelope_torque_Nm
-_analytic_loss_c = motor_mod.analytic_loss_W
+# the shared component functions, compiled where the kernel calls them (register_jitable)
+_tc_torques = tcm.torques_Nm
+_gear_out = gears.output_power_W
+_envelope = motor_mod.envelope_torque_Nm
+_analytic_loss = motor_mod.analytic_loss_W
 
-
-@numba.njit(cache=True)
-def _tc_torques(w_p, w_t, phi, psi, xi, rho_d5):
-    a, b = _tc_torques_c(w_p, w_t, phi, psi, xi, rho_d5)
-    return a.item(), b.item()
-
-
-@numba.njit(cache=True)
-def _gear_out(p_in, w_in, eta, a, b):
-    return _gear_out_c(p_in, w_in, eta, a, b).item()
-
-
-@numba.njit(cache=True)
-def _envelope(w, t_max, p_max, w_max):
-    return _envelope_c(w, t_max, p_max, w_max).item()
-
-
-@numba.njit(cache=True)
-def _analytic_loss(t, w, kc, ki, kw, c0):
-    return _analytic_loss_c(t, w, kc, ki, kw, c0).item()
 
 # parameter columns of the kernel's parameter matrix
 PARAMS = ("mass_kg", "aero_N_per_mps2", "rolling_resistance", "gravity_mps2", "wheel_radius_m",

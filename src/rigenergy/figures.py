@@ -121,7 +121,7 @@ def save_figure(fig: Figure, path: str | Path) -> Path:
 #: (section, key in the summary, label) of every bar, in display order. ``terms`` are the net
 #: road-load and inertia work at the wheels, ``losses`` the component losses (ledger.py).
 BREAKDOWN_ITEMS = (
-    ("Road load and inertia (net work at the wheels)", ("energy_terms_kWh", "grade"), "Grade (climbing)"),
+    ("Road load and inertia (net work at the wheels)", ("energy_terms_kWh", "grade"), "Grade (potential energy)"),
     ("Road load and inertia (net work at the wheels)", ("energy_terms_kWh", "rolling"), "Rolling resistance"),
     ("Road load and inertia (net work at the wheels)", ("energy_terms_kWh", "aerodynamic"), "Aerodynamic drag"),
     ("Road load and inertia (net work at the wheels)", ("energy_terms_kWh", "inertia"), "Vehicle inertia"),
@@ -140,6 +140,21 @@ BREAKDOWN_ITEMS = (
     ("Component losses", ("losses_kWh", "brakes"), "Friction brakes"),
     ("Auxiliary loads", ("auxiliary_kWh",), "Auxiliaries (DC/DC output)"),
 )
+
+
+def breakdown_items(summaries: Mapping[str, Mapping]) -> list[tuple[str, tuple, str]]:
+    """:data:`BREAKDOWN_ITEMS` plus any term or loss of the summaries it does not name yet."""
+    items = list(BREAKDOWN_ITEMS)
+    known = {keys for _, keys, _ in items}
+    sections = {"energy_terms_kWh": BREAKDOWN_ITEMS[0][0], "losses_kWh": BREAKDOWN_ITEMS[6][0]}
+    for group, section in sections.items():
+        extra = sorted({k for s in summaries.values() for k in s.get(group, {})} - {k[1] for k in known if k[0] == group})
+        last = max(i for i, (sec, _, _) in enumerate(items) if sec == section)
+        for j, key in enumerate(extra):
+            items.insert(last + 1 + j, (section, (group, key), key.replace("_", " ").capitalize()))
+    return items
+
+
 #: Bars whose magnitude is below this in every mode are left out (and named in a note).
 NEGLIGIBLE_KWH = 5e-4
 
@@ -160,13 +175,25 @@ def _ordered_modes(summaries: Mapping[str, Mapping]) -> list[str]:
 
 
 def _bar_label(v: float) -> str:
+    return _number(v).replace("-", "\u2212")  # the minus sign of the tick labels
+
+
+def _number(v: float) -> str:
     if not math.isfinite(v):
         return "n/a"
-    if abs(v) >= 9.995:
-        return f"{v:.1f}"
+    if abs(v) < 5e-5:
+        return "0"
     if abs(v) >= 0.995:
         return f"{v:.2f}"
     return f"{v:.3f}" if abs(v) >= 0.0095 else f"{v:.4f}"
+
+
+def _signed_kwh(v: float) -> str:
+    if not math.isfinite(v):
+        return "n/a"
+    if abs(v) < 5e-7:
+        return "0.000 kWh"
+    return f"{v:+.3f} kWh" if abs(v) >= 5e-4 else f"{v:+.1e} kWh"
 
 
 def energy_breakdown_figure(summaries: Mapping[str, Mapping]) -> Figure:
@@ -184,14 +211,14 @@ def energy_breakdown_figure(summaries: Mapping[str, Mapping]) -> Figure:
     first = summaries[modes[0]]
     sections: dict[str, list[tuple[str, list[float]]]] = {}
     dropped = []
-    for section, keys, label in BREAKDOWN_ITEMS:
+    for section, keys, label in breakdown_items(summaries):
         values = [_value(summaries[m], keys) for m in modes]
         if all(abs(v) < NEGLIGIBLE_KWH for v in values if math.isfinite(v)):
             dropped.append(label)
             continue
         sections.setdefault(section, []).append((label, values))
     battery = [_value(summaries[m], ("battery_energy_kWh",)) for m in modes]
-    panels = [("Battery energy (OCV x current, net)", [("From the battery", battery)])]
+    panels = [("Drawn from the battery", [("Battery energy (net)", battery)])]
     panels += list(sections.items())
 
     finite = [v for _, items in panels for _, vals in items for v in vals if math.isfinite(v)]
@@ -201,39 +228,42 @@ def energy_breakdown_figure(summaries: Mapping[str, Mapping]) -> Figure:
 
     rows = [len(items) for _, items in panels]
     with style():
-        fig = new_figure(WIDTH_IN, 1.3 + 0.36 * len(modes) * sum(rows) + 0.45 * len(panels))
+        fig = new_figure(WIDTH_IN, 1.2 + 0.2 * len(modes) * sum(rows) + 0.5 * len(panels))
         axes = fig.subplots(len(panels), 1, sharex=True, gridspec_kw={"height_ratios": rows})
         axes = [axes] if len(panels) == 1 else list(axes)
         for ax, (title, items) in zip(axes, panels):
             for j, mode in enumerate(modes):
                 y = [i + (j - (len(modes) - 1) / 2) * bar_h for i in range(len(items))]
-                vals = [vals[j] for _, vals in items]
+                vals = [0.0 if abs(vals[j]) < 5e-5 else vals[j] for _, vals in items]
                 ax.barh(y, [v if math.isfinite(v) else 0.0 for v in vals], height=bar_h * 0.92,
                         color=MODE_COLOURS.get(mode, COLOURS[(j + 2) % len(COLOURS)]),
                         label=MODE_LABELS.get(mode, mode))
                 for yi, v in zip(y, vals):
-                    ax.annotate(_bar_label(v), (v if math.isfinite(v) else 0.0, yi),
-                                xytext=(3 if v >= 0 or not math.isfinite(v) else -3, 0),
-                                textcoords="offset points", va="center",
-                                ha="left" if v >= 0 or not math.isfinite(v) else "right", fontsize=8.5)
+                    # label beyond the bar end; short negative bars get it right of the zero line
+                    left = math.isfinite(v) and v < -0.1 * span
+                    x = v if math.isfinite(v) and (v > 0 or left) else 0.0
+                    ax.annotate(_bar_label(v), (x, yi), xytext=(-3 if left else 3, 0),
+                                textcoords="offset points", va="center", ha="right" if left else "left",
+                                fontsize=8.5)
             ax.set_yticks(range(len(items)), [label for label, _ in items])
             ax.set_ylim(len(items) - 0.5, -0.5)  # first item on top
             ax.set_title(title, fontsize=10)
             ax.grid(axis="y", visible=False)
             ax.axvline(0.0, color="#404040", linewidth=0.8)
             ax.tick_params(axis="y", length=0)
-        axes[-1].set_xlim(lo - 0.02 * span if lo < 0 else 0.0, hi + 0.12 * span)
+        axes[-1].set_xlim(lo - (0.12 if lo < -0.1 * span else 0.02) * span if lo < 0 else 0.0,
+                          hi + 0.12 * span)
         axes[-1].set_xlabel("energy over the cycle (kWh)")
         vehicle, cycle = first.get("vehicle", "?"), first.get("cycle", "?")
         minutes = first.get("duration_s", 0.0) / 60.0
         km = first.get("distance_m", 0.0) / 1000.0
         fig.suptitle(f"Where the battery energy goes: {vehicle} on {cycle} ({minutes:.0f} min, {km:.2f} km)",
                      x=0.01, ha="left", fontweight="bold")
-        fig.legend(*axes[0].get_legend_handles_labels(), loc="outside upper right", ncols=len(modes))
+        axes[0].legend(loc="lower right", bbox_to_anchor=(1.0, 1.0), ncols=len(modes), borderaxespad=0.2)
         notes = []
         if dropped:
             notes.append("Not shown (below 0.5 Wh in every mode): " + ", ".join(dropped) + ".")
-        residuals = [f"{MODE_LABELS.get(m, m)} {_value(summaries[m], ('ledger', 'residual_kWh')):+.2g} kWh"
+        residuals = [f"{MODE_LABELS.get(m, m)} {_signed_kwh(_value(summaries[m], ('ledger', 'residual_kWh')))}"
                      for m in modes]
         notes.append("Ledger residual (battery energy minus the sum of all terms): " + "; ".join(residuals) + ".")
         fig.supxlabel("\n".join(textwrap.fill(n, 125) for n in notes), x=0.01, ha="left",

@@ -18,6 +18,8 @@ from __future__ import annotations
 import numpy as np
 from numba.extending import register_jitable
 
+from .vec import select
+
 
 def planetary_ratio(ring_teeth, sun_teeth):
     """Sun input, carrier output, ring held: w_sun / w_carrier = 1 + Z_ring / Z_sun."""
@@ -35,14 +37,14 @@ def idle_loss_W(w_in_radps, a_W_per_radps, b_W_per_radps2):
 def input_power_W(p_out_W, w_in_radps, efficiency, a_W_per_radps=0.0, b_W_per_radps2=0.0):
     """Backward: input power needed for output power ``p_out_W`` (signed)."""
     p0 = idle_loss_W(w_in_radps, a_W_per_radps, b_W_per_radps2)
-    return np.where(p_out_W >= 0.0, p_out_W / efficiency, p_out_W * efficiency) + p0
+    return select(p_out_W >= 0.0, p_out_W / efficiency, p_out_W * efficiency) + p0
 
 
 @register_jitable
 def output_power_W(p_in_W, w_in_radps, efficiency, a_W_per_radps=0.0, b_W_per_radps2=0.0):
     """Forward: output power for input power ``p_in_W`` (inverse of :func:`input_power_W`)."""
     p = p_in_W - idle_loss_W(w_in_radps, a_W_per_radps, b_W_per_radps2)
-    return np.where(p >= 0.0, p * efficiency, p / efficiency)
+    return select(p >= 0.0, p * efficiency, p / efficiency)
 
 
 def input_speed_radps(w_out_radps, ratio):

@@ -22,6 +22,8 @@ from pathlib import Path
 
 import numpy as np
 from numba.extending import register_jitable
+
+from .vec import select
 import pandas as pd
 
 from .errors import ConfigError
@@ -35,7 +37,7 @@ def envelope_torque_Nm(w_radps, max_torque_Nm, max_power_W, max_speed_radps):
     """Largest torque magnitude at speed w: min(T_max, P_max/|w|), zero beyond max speed."""
     w = np.abs(w_radps)
     t = np.minimum(max_torque_Nm, max_power_W / np.maximum(w, 1e-9))
-    return np.where(w <= max_speed_radps * (1.0 + 1e-9), t, 0.0)
+    return select(w <= max_speed_radps * (1.0 + 1e-9), t, 0.0)
 
 
 @register_jitable
@@ -43,7 +45,7 @@ def analytic_loss_W(t_Nm, w_radps, kc, ki, kw, c0):
     """Loss model; zero when the motor is idle (no torque, no speed)."""
     w = np.abs(w_radps)
     loss = kc * t_Nm * t_Nm + (ki + kw * w * w) * w + c0
-    return np.where((t_Nm != 0.0) | (w > 0.0), loss, 0.0)
+    return select((t_Nm != 0.0) | (w > 0.0), loss, 0.0)
 
 
 @dataclass(frozen=True)

@@ -331,3 +331,31 @@ def batched(vehicle: Vehicle, values: Mapping[str, Any]) -> tuple[Vehicle, int]:
     n = next(iter(sizes.values())) if sizes else 1
     arrs = {k: np.asarray(v, dtype=float).reshape(n, 1) for k, v in values.items()}
     return with_values(vehicle, arrs), n
+
+
+def _walk_batch(obj, fn):
+    """Rebuild ``obj`` applying ``fn`` to every batched (B, 1) array field."""
+    if not dataclasses.is_dataclass(obj):
+        return obj
+    changes = {}
+    for f in dataclasses.fields(obj):
+        val = getattr(obj, f.name)
+        if isinstance(val, np.ndarray) and val.ndim == 2 and val.shape[1] == 1:
+            changes[f.name] = fn(val)
+        elif dataclasses.is_dataclass(val):
+            new = _walk_batch(val, fn)
+            if new is not val:
+                changes[f.name] = new
+    return dataclasses.replace(obj, **changes) if changes else obj
+
+
+def batch_size(vehicle: Vehicle) -> int | None:
+    """B of a vehicle made by :func:`batched`, or None when unbatched."""
+    sizes = set()
+    _walk_batch(vehicle, lambda a: sizes.add(a.shape[0]) or a)
+    return sizes.pop() if sizes else None
+
+
+def batch_slice(vehicle: Vehicle, rows: slice) -> Vehicle:
+    """The parameter sets ``rows`` of a batched vehicle (still batched, shape (b, 1))."""
+    return _walk_batch(vehicle, lambda a: a[rows])

@@ -31,7 +31,7 @@ from .cycle import Cycle
 from .driveline import (driveline_equivalent_mass_kg, motor_side_inertia_kgm2, topology,
                         wheel_equivalent_mass_kg)
 from .motor import EfficiencyMap
-from .params import Vehicle
+from .params import Vehicle, batch_size, batch_slice
 from .power_electronics import auxiliary_battery_power_W, dc_power_W
 
 KMH = 1.0 / 3.6
@@ -66,9 +66,39 @@ def _bisect_torque(fun, lo, hi, target, n_iter: int = 40):
     return 0.5 * (lo + hi)
 
 
+# Batches are simulated in row chunks of about this many (batch x time) elements: the working set
+# then stays in cache (measured on 1 000 x 2 701: 1.04 s unchunked, 0.60 s in chunks of 20 rows).
+CHUNK_ELEMENTS = 60_000
+
+
 def simulate_qss(vehicle: Vehicle, cycle: Cycle, *, battery_temperature_C=None, soc0_pct=None,
                  soc_tol_pct: float = 1e-4, max_soc_iterations: int = 20) -> SimulationResult:
-    """Backward simulation of ``vehicle`` over ``cycle``; never mutates its inputs."""
+    """Backward simulation of ``vehicle`` over ``cycle``; never mutates its inputs.
+
+    ``vehicle`` may be batched (:func:`rigenergy.params.batched`); series then have shape (B, T).
+    """
+    n_batch = batch_size(vehicle)
+    n_t = len(cycle.time_s) - 1
+    rows = max(1, CHUNK_ELEMENTS // max(n_t, 1))
+    if n_batch is not None and n_batch > rows and np.ndim(soc0_pct) == 0 and np.ndim(battery_temperature_C) == 0:
+        parts = [_simulate_qss(batch_slice(vehicle, slice(i, i + rows)), cycle,
+                               battery_temperature_C=battery_temperature_C, soc0_pct=soc0_pct,
+                               soc_tol_pct=soc_tol_pct, max_soc_iterations=max_soc_iterations)
+                 for i in range(0, n_batch, rows)]
+        first = parts[0]
+        series = {}
+        for k in first.series:
+            series[k] = np.concatenate([np.broadcast_to(p.series[k], (batch_size(p.vehicle), n_t)) for p in parts])
+        meta = dict(first.meta, soc_iterations=max(p.meta["soc_iterations"] for p in parts), chunks=len(parts))
+        meta["equivalent_mass_kg"] = np.concatenate([np.broadcast_to(np.asarray(p.meta["equivalent_mass_kg"]),
+                                                                     (batch_size(p.vehicle), 1)) for p in parts])
+        return SimulationResult("qss", vehicle, cycle.name, first.time_s, first.dt_s, series, meta)
+    return _simulate_qss(vehicle, cycle, battery_temperature_C=battery_temperature_C, soc0_pct=soc0_pct,
+                         soc_tol_pct=soc_tol_pct, max_soc_iterations=max_soc_iterations)
+
+
+def _simulate_qss(vehicle: Vehicle, cycle: Cycle, *, battery_temperature_C, soc0_pct, soc_tol_pct,
+                  max_soc_iterations) -> SimulationResult:
     b = vehicle.battery
     emap = EfficiencyMap.from_motor(vehicle.motor)
     topo = topology(vehicle)

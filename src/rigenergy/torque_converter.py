@@ -24,6 +24,8 @@ from __future__ import annotations
 import numpy as np
 from numba.extending import register_jitable
 
+from .vec import select
+
 _EPS = 1e-9
 
 
@@ -31,11 +33,11 @@ _EPS = 1e-9
 def torques_Nm(w_pump, w_turbine, phi_tab, psi_tab, xi_tab, rho_d5):
     """(T_pump, T_turbine) for non-negative speeds; ``rho_d5`` = fluid density * diameter^5."""
     forward = w_turbine <= w_pump
-    ratio = np.where(forward, w_turbine / np.maximum(w_pump, _EPS), w_pump / np.maximum(w_turbine, _EPS))
+    ratio = select(forward, w_turbine / np.maximum(w_pump, _EPS), w_pump / np.maximum(w_turbine, _EPS))
     xi = np.interp(ratio, phi_tab, xi_tab)
     psi = np.interp(ratio, phi_tab, psi_tab)
-    t_pump = np.where(forward, xi * rho_d5 * w_pump * w_pump, -xi * rho_d5 * w_turbine * w_turbine)
-    t_turb = np.where(forward, psi * t_pump, t_pump)
+    t_pump = select(forward, xi * rho_d5 * w_pump * w_pump, -xi * rho_d5 * w_turbine * w_turbine)
+    t_turb = select(forward, psi * t_pump, t_pump)
     return t_pump, t_turb
 
 

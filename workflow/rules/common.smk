@@ -9,16 +9,19 @@ from snakemake.exceptions import WorkflowError
 
 LIBRARY = Path("src/rigenergy")
 MODES = ("qss", "dynamic")
+#: Package data read by a library module: module -> glob under src/rigenergy.
+PACKAGE_DATA = {"config": "schemas/*.yaml", "report": "templates/*.j2"}
 
 
 def _check_config():
     """Cross-references the JSON schema cannot express; the error names the bad entry."""
     for i, run in enumerate(config["simulate"]):
         for kind in ("vehicle", "cycle"):
-            if run[kind] not in config[f"{kind}s"]:
+            names = sorted(config[f"{kind}s"])
+            if run[kind] not in names:
                 raise WorkflowError(
                     f"config: simulate[{i}].{kind} = {run[kind]!r} is not a key of {kind}s "
-                    f"(expected one of {sorted(config[kind + 's'])})"
+                    f"(expected one of {names})"
                 )
     duty = config["duty"]
     for kind in ("vehicle", "cycle"):
@@ -65,7 +68,7 @@ def duty_summaries():
 
 def library_modules(*modules):
     """The files of ``rigenergy.<module>`` and of every rigenergy module they import (also
-    imports inside functions), plus the package __init__ and its bundled schemas.
+    imports inside functions), plus the package __init__ and the package data they read.
 
     Read from the sources' import statements, so the list stays right as the library grows; a
     module that does not exist yet (e.g. a lazily imported mode still being written) is left
@@ -85,4 +88,7 @@ def library_modules(*modules):
                 else:
                     todo.extend(a.name for a in node.names)
     files = [str(LIBRARY / f"{n}.py") for n in sorted(seen)]
-    return files + sorted(str(p) for p in (LIBRARY / "schemas").glob("*.yaml"))
+    for name, pattern in PACKAGE_DATA.items():
+        if name in seen:
+            files += sorted(str(p) for p in LIBRARY.glob(pattern))
+    return files

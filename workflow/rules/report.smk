@@ -24,7 +24,6 @@ rule html_report:
         summaries=simulate_targets("json"),
         energy_breakdown="results/figures/energy_breakdown.png",
         code=library_modules("report", "io"),
-        template=str(LIBRARY / "templates" / "report.html.j2"),
     output:
         "reports/report.html",
     params:
