@@ -13,6 +13,7 @@ torque converter's lockup clutch is open), the driver's integral, SOC and the cl
   driver anticipates the cycle, as the thesis' AMESim driver does. Integral with anti-windup
   (frozen while the torque command saturates). At a standstill with a zero reference the vehicle
   is held by the brakes and the integral is reset.
+  While the converter is open the torque command is divided by its current torque ratio psi(phi).
 - Vehicle controller: T_cmd = F r / (ratio * n_motors), clipped to +-T_max(w); regeneration only
   with the clutch closed, below ``regen_soc_max_pct``, and within the battery's charge limits
   (torque limit from the admissible power over speed); negative demand the motor cannot take goes
@@ -156,9 +157,14 @@ def _run_one(p, v_ref, a_ref, grade, dt, n_sub, tc_phi, tc_psi, tc_xi, ocv_soc, 
             f_dem = 0.0
             e_int = 0.0
         # ---- motor speed and limits
-        w_m = i_tot * v / r if locked else w_p
+        w_t_now = i_tot * v / r
+        w_m = w_t_now if locked else w_p
         t_lim = _envelope(w_m, t_max, p_max, w_max)
         t_cmd = f_dem * r / (i_tot * n_mot)
+        if not locked:
+            # the controller knows the converter multiplies torque by psi(phi) while open
+            phi = min(w_t_now / w_p, 1.0) if w_p > 1e-6 else 0.0
+            t_cmd = t_cmd / np.interp(phi, tc_phi, tc_psi)
         saturated = False
         exceeded = 0.0
         if t_cmd > t_lim:

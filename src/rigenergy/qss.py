@@ -28,6 +28,7 @@ import numpy as np
 from . import battery as bat
 from . import gears, torque_converter as tcm, vehicle as veh
 from .cycle import Cycle
+from .errors import BatteryLimitError
 from .driveline import (driveline_equivalent_mass_kg, motor_side_inertia_kgm2, topology,
                         wheel_equivalent_mass_kg)
 from .motor import EfficiencyMap
@@ -230,7 +231,7 @@ def _simulate_qss(vehicle: Vehicle, cycle: Cycle, *, battery_temperature_C, soc0
             if np.any(over):
                 # regeneration beyond what the pack accepts: reduce the regen torque to meet p_min
                 p_bat = _limit_regen(branch_out, p_aux_bat, p_min, over, emap, vehicle)
-        current = bat.current_from_power_A(p_bat, ocv, rr, where=f" in cycle '{cycle.name}'")
+        current = _current(p_bat, ocv, rr, cycle, branch_out)
         soc_new = bat.soc_at_starts_pct(soc0, current, dt, b.capacity_Ah)
         change = np.max(np.abs(soc_new - soc))
         soc = soc_new
@@ -312,6 +313,18 @@ def _simulate_qss(vehicle: Vehicle, cycle: Cycle, *, battery_temperature_C, soc0
                 soc0_pct=soc0, equivalent_mass_kg=m + m_wheel + driveline_equivalent_mass_kg(vehicle),
                 motor_map=emap)
     return SimulationResult("qss", vehicle, cycle.name, cycle.time_s[:-1], dt, s, meta)
+
+
+def _current(p_bat, ocv, rr, cycle, branch_out):
+    """Battery current; a power beyond the pack's limit names the likely cause."""
+    try:
+        return bat.current_from_power_A(p_bat, ocv, rr, where=f" in cycle '{cycle.name}'")
+    except BatteryLimitError as exc:
+        over = sum(int(np.count_nonzero(bo["t_motor"] > bo["t_limit"] + 1e-9)) for bo in branch_out)
+        if over:
+            raise BatteryLimitError(f"{exc}. The motor torque demand also exceeds the motor's envelope in {over} "
+                                    f"intervals: the motor is too small for this vehicle and cycle") from None
+        raise
 
 
 def _limit_regen(branch_out, p_aux_bat, p_min, over, emap, vehicle):
