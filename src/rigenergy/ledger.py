@@ -51,7 +51,7 @@ def ledger(result) -> dict:
     lhs = _kwh(result, "battery_internal_power_W")
     terms = {k: _kwh(result, f"{k}_power_W") for k in TERMS}
     losses = {k: _kwh(result, f"loss_{k}_W") for k in LOSSES}
-    losses["brakes"] = -_kwh(result, "brake_power_W")
+    losses["brakes"] = 0.0 - _kwh(result, "brake_power_W") + 0.0  # + 0.0 turns -0.0 into 0.0
     aux = _kwh(result, "aux_power_W")
     rhs = sum(terms.values()) + sum(losses.values()) + aux
     scale = np.maximum(np.abs(lhs), sum(np.abs(v) for v in losses.values()) + np.abs(aux))

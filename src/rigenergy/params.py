@@ -351,9 +351,16 @@ def _walk_batch(obj, fn):
 
 def batch_size(vehicle: Vehicle) -> int | None:
     """B of a vehicle made by :func:`batched`, or None when unbatched."""
-    sizes = set()
-    _walk_batch(vehicle, lambda a: sizes.add(a.shape[0]) or a)
-    return sizes.pop() if sizes else None
+    stack = [vehicle]
+    while stack:
+        obj = stack.pop()
+        for val in obj.__dict__.values():
+            if isinstance(val, np.ndarray):
+                if val.ndim == 2 and val.shape[1] == 1:
+                    return val.shape[0]
+            elif dataclasses.is_dataclass(val):
+                stack.append(val)
+    return None
 
 
 def batch_slice(vehicle: Vehicle, rows: slice) -> Vehicle:

@@ -1,0 +1,165 @@
+"""The Snakemake workflow, run for real in a temporary copy of the repository.
+
+1. ``snakemake --cores 2 report`` builds reports/report.html with the figure embedded and the
+   duty cycle's battery energy as the JSON summaries hold it.
+2. Reruns are right: after editing the boomer's rolling resistance a dry run schedules exactly
+   the boomer simulations, the figure and the report (no test_vehicle job); after editing the
+   report title only the report reruns (a config value passed through ``params:``).
+3. Rebuilding everything gives byte-identical results, figure and report.
+"""
+
+from __future__ import annotations
+
+import base64
+import json
+import os
+import re
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import yaml
+
+ROOT = Path(__file__).resolve().parents[1]
+pytestmark = pytest.mark.slow
+IGNORE = shutil.ignore_patterns("__pycache__", "*.egg-info", ".pytest_cache")
+
+
+def _snakemake_exe() -> str | None:
+    beside = Path(sys.executable).parent / "snakemake"
+    return str(beside) if beside.is_file() else shutil.which("snakemake")
+
+
+SNAKEMAKE = _snakemake_exe()
+if SNAKEMAKE is None:  # pragma: no cover - the "workflow" extra is not installed
+    pytest.skip("snakemake is not installed", allow_module_level=True)
+
+
+def run_snakemake(repo: Path, *args: str) -> str:
+    env = dict(os.environ, PATH=f"{Path(sys.executable).parent}{os.pathsep}{os.environ.get('PATH', '')}")
+    proc = subprocess.run([SNAKEMAKE, *args], cwd=repo, env=env, capture_output=True, text=True, timeout=600)
+    out = proc.stdout + proc.stderr
+    assert proc.returncode == 0, f"snakemake {' '.join(args)} failed ({proc.returncode}):\n{out[-6000:]}"
+    return out
+
+
+def copy_repository(dest: Path) -> Path:
+    dest.mkdir(parents=True, exist_ok=True)
+    shutil.copy2(ROOT / "Snakefile", dest / "Snakefile")
+    for name in ("workflow", "config", "src"):
+        shutil.copytree(ROOT / name, dest / name, ignore=IGNORE)
+    return dest
+
+
+def dry_run_jobs(repo: Path, *targets: str) -> list[tuple[str, list[str]]]:
+    """(rule, outputs) of every job a dry run schedules."""
+    out = run_snakemake(repo, "--dry-run", "--cores", "1", *targets)
+    jobs = []
+    for line in out.splitlines():
+        m = re.match(r"^(?:local)?rule (\w+):$", line.strip())
+        if m:
+            jobs.append((m.group(1), []))
+        elif jobs and line.strip().startswith("output:"):
+            jobs[-1][1].extend(p.strip() for p in line.split(":", 1)[1].split(","))
+    return jobs
+
+
+def duty_runs(repo: Path) -> dict[str, Path]:
+    config = yaml.safe_load((repo / "config" / "config.yaml").read_text())
+    d = config["duty"]
+    return {m: repo / "results" / "simulate" / f"{d['vehicle']}__{d['cycle']}__{m}.json" for m in ("qss", "dynamic")}
+
+
+@pytest.fixture(scope="module")
+def built(tmp_path_factory) -> Path:
+    """A copy of the repository in which ``snakemake --cores 2 report`` has run."""
+    repo = copy_repository(tmp_path_factory.mktemp("workflow") / "repo")
+    run_snakemake(repo, "--cores", "2", "report")
+    return repo
+
+
+def rebuilt_copy(built: Path, dest: Path) -> Path:
+    """A copy of the built repository, results and Snakemake's metadata included."""
+    shutil.copytree(built, dest, symlinks=True, ignore=shutil.ignore_patterns("__pycache__", "locks"))
+    return dest
+
+
+# ----------------------------------------------------------------------------- 1. the report
+
+def test_report_embeds_figure_and_duty_numbers(built):
+    html_path = built / "reports" / "report.html"
+    assert html_path.is_file()
+    html = html_path.read_text(encoding="utf-8")
+
+    # the figure is embedded, byte for byte, and nothing is fetched over the network
+    embedded = re.findall(r'src="data:image/png;base64,([A-Za-z0-9+/=]+)"', html)
+    assert embedded, "no embedded PNG in the report"
+    png = (built / "results" / "figures" / "energy_breakdown.png").read_bytes()
+    assert png.startswith(b"\x89PNG")
+    assert base64.b64decode(embedded[0]) == png
+    assert not re.search(r'(?:src|href)="(?:https?:)?//', html), "the report references a network resource"
+
+    # the key numbers of the duty cycle are the ones in the JSON summaries
+    for mode, path in duty_runs(built).items():
+        summary = json.loads(path.read_text())
+        assert summary["mode"] == mode
+        energy = summary["battery_energy_kWh"]
+        assert energy > 0
+        assert f"{energy:.3f}\u00a0kWh" in html, f"{mode} battery energy {energy:.3f} kWh not in the ledger table"
+        assert f"{energy:.2f}" in html.split('class="lead"', 1)[1].split("</p>", 1)[0], \
+            f"{mode} battery energy {energy:.2f} not in the leading sentence"
+        km = summary["distance_m"] / 1000.0
+        assert f"{energy / km:.2f}" in html
+        assert f"{summary['soc_end_pct']:.1f}" in html
+
+    # header: the config digest and the section the brief asks for
+    assert re.search(r"<code class=\"digest\">[0-9a-f]{64}</code>", html)
+    assert "Boomer duty cycle: energy breakdown" in html
+    assert "no energy number" in html  # the thesis gives the cycle, not its energy
+
+
+# ----------------------------------------------------------------------------- 2. reruns
+
+def test_vehicle_edit_reruns_only_that_vehicle(built, tmp_path):
+    repo = rebuilt_copy(built, tmp_path / "repo")
+    assert dry_run_jobs(repo, "report") == [], "an untouched copy should be up to date"
+
+    vehicle = repo / "config" / "vehicles" / "boomer.yaml"
+    text, n = re.subn(r"(?m)^rolling_resistance:\s*0\.03\b", "rolling_resistance: 0.035", vehicle.read_text())
+    assert n == 1, "boomer.yaml no longer has 'rolling_resistance: 0.03'; update the test"
+    vehicle.write_text(text)
+
+    jobs = dry_run_jobs(repo, "report")
+    rules = {rule for rule, _ in jobs}
+    assert {"simulate", "energy_breakdown", "html_report"} <= rules
+    config = yaml.safe_load((repo / "config" / "config.yaml").read_text())
+    expected = {f"results/simulate/{r['vehicle']}__{r['cycle']}__{r['mode']}.json"
+                for r in config["simulate"] if r["vehicle"] == "boomer"}
+    simulated = {o for rule, outs in jobs if rule == "simulate" for o in outs if o.endswith(".json")}
+    assert simulated == expected
+    assert not any("test_vehicle" in o for _, outs in jobs for o in outs)
+
+
+def test_params_edit_reruns_only_the_report(built, tmp_path):
+    repo = rebuilt_copy(built, tmp_path / "repo")
+    cfg = repo / "config" / "config.yaml"
+    text, n = re.subn(r'(?m)^(\s*title:\s*")', r"\1Edited: ", cfg.read_text())
+    assert n == 1
+    cfg.write_text(text)
+    jobs = dry_run_jobs(repo, "report")
+    assert {rule for rule, _ in jobs} == {"html_report", "report"}
+
+
+# ----------------------------------------------------------------------------- 3. byte-stable
+
+def test_rebuild_is_byte_identical(built):
+    files = [built / "reports" / "report.html", built / "results" / "figures" / "energy_breakdown.png",
+             *sorted((built / "results" / "simulate").glob("*.json"))]
+    before = {f: (f.read_bytes(), f.stat().st_mtime_ns) for f in files}
+    run_snakemake(built, "--cores", "2", "--forceall", "report")
+    for f in files:
+        data, mtime = before[f]
+        assert f.stat().st_mtime_ns != mtime, f"{f.name} was not rebuilt"
+        assert f.read_bytes() == data, f"{f.relative_to(built)} differs after a rebuild"
