@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import copy
+import math
 from importlib import resources
 from pathlib import Path
 from typing import Any
@@ -21,6 +22,9 @@ def read_yaml(path: str | Path) -> Any:
     try:
         with path.open("r", encoding="utf-8-sig") as fh:
             data = yaml.safe_load(fh)
+    except UnicodeDecodeError as exc:
+        raise ConfigError(path, f"not UTF-8 text (byte 0x{exc.object[exc.start]:02x} at offset {exc.start}); "
+                                "save the file as UTF-8") from None
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         line = f" (line {mark.line + 1})" if mark is not None else ""
@@ -84,7 +88,20 @@ def validate(data: Any, schema: dict, path: str | Path) -> Any:
             err = sorted(err.context, key=lambda e: -len(e.absolute_path))[0]
         key, msg = _describe(err)
         raise ConfigError(path, msg, key=key or None)
+    _check_finite(data, path, "")
     return data
+
+
+def _check_finite(node, path, where: str) -> None:
+    """NaN and infinity pass JSON-schema number checks; refuse them with the key's name."""
+    if isinstance(node, dict):
+        for k, v in node.items():
+            _check_finite(v, path, f"{where}.{k}" if where else str(k))
+    elif isinstance(node, list):
+        for i, v in enumerate(node):
+            _check_finite(v, path, f"{where}.{i}")
+    elif isinstance(node, float) and not math.isfinite(node):
+        raise ConfigError(path, f"expected a finite number, got {node}", key=where or None)
 
 
 def load_validated(path: str | Path, schema_name: str) -> dict:

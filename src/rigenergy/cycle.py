@@ -138,24 +138,35 @@ def _from_route(d: dict, path) -> Cycle:
 
     t, s, v = [0.0], [0.0], [0.0]
     max_steps = int(10 * total / max(min(vmax), 0.1) / dt) + 10000
-    while s[-1] < total - 1e-6 and len(t) < max_steps:
-        target = allowed(s[-1])
-        vn = min(v[-1] + a * dt, target) if target >= v[-1] else max(v[-1] - a * dt, target)
-        if vn <= 1e-9 and s[-1] < total - 1e-3:  # creep the last millimetres at the ramp rate
-            vn = min(a * dt, np.sqrt(2 * a * (total - s[-1])))
+    while len(t) < max_steps:
+        if s[-1] >= total - 1e-6:
+            if v[-1] <= 0.0:
+                break
+            vn = max(v[-1] - a * dt, 0.0)  # at the end: stop at the ramp rate (a few cm past it)
+        else:
+            target = allowed(s[-1])
+            vn = min(v[-1] + a * dt, target) if target >= v[-1] else max(v[-1] - a * dt, target)
+            if vn <= 1e-9:  # creep the last millimetres at the ramp rate
+                vn = min(a * dt, np.sqrt(2 * a * (total - s[-1])))
         ds = 0.5 * (v[-1] + vn) * dt
         t.append(t[-1] + dt)
-        s.append(min(s[-1] + ds, total))
+        s.append(s[-1] + ds)
         v.append(vn)
-    v[-1] = 0.0
     s_arr = np.asarray(s)
     idx = np.clip(np.searchsorted(ends, s_arr, side="right"), 0, len(ends) - 1)
     return Cycle(d["name"], np.asarray(t), np.asarray(v), grades[idx], str(path))
 
 
+def _data_line_numbers(path: Path) -> np.ndarray:
+    """Physical line number (1-based) of every data row, skipping '#' and blank lines."""
+    lines = path.read_text(encoding="utf-8-sig").splitlines()
+    data = [i + 1 for i, ln in enumerate(lines) if ln.strip() and not ln.lstrip().startswith("#")]
+    return np.asarray(data[1:])  # the first is the header
+
+
 def _from_csv(path: Path) -> Cycle:
     try:
-        df = pd.read_csv(path, comment="#", encoding="utf-8-sig")
+        df = pd.read_csv(path, comment="#", encoding="utf-8-sig", skip_blank_lines=True)
     except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as exc:
         raise ConfigError(path, f"not a readable CSV cycle: {exc}") from None
     for col in ("time_s", "speed_kmh", "grade_pct"):
@@ -163,10 +174,10 @@ def _from_csv(path: Path) -> Cycle:
             raise ConfigError(path, f"missing column; expected time_s, speed_kmh, grade_pct, got {list(df.columns)}", key=col)
         if not pd.api.types.is_numeric_dtype(df[col]):
             bad = pd.to_numeric(df[col], errors="coerce").isna() & df[col].notna()
-            line = int(np.flatnonzero(bad.to_numpy())[0]) + 2 if bad.any() else 0
+            line = int(_data_line_numbers(path)[np.flatnonzero(bad.to_numpy())[0]]) if bad.any() else 0
             raise ConfigError(path, f"expected numbers, found {df[col][bad].iloc[0]!r} on line {line}", key=col)
         if df[col].isna().any():
-            line = int(np.flatnonzero(df[col].isna().to_numpy())[0]) + 2
+            line = int(_data_line_numbers(path)[np.flatnonzero(df[col].isna().to_numpy())[0]])
             raise ConfigError(path, f"empty cell on line {line}; expected a number", key=col)
     return Cycle(path.stem, df["time_s"].to_numpy(float), df["speed_kmh"].to_numpy(float) * KMH,
                  df["grade_pct"].to_numpy(float) / 100.0, str(path))

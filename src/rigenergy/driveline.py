@@ -125,7 +125,7 @@ def _component_mass(vehicle: Vehicle, configuration: str, motor_mass_kg) -> floa
 
 def base_mass_kg(vehicle: Vehicle):
     """Mass common to every configuration (the file's mass minus its driveline components)."""
-    motor_mass = vehicle.driveline.component_masses_kg.get("motor", vehicle.motor.mass_kg)
+    motor_mass = vehicle.motor.mass_kg or vehicle.driveline.component_masses_kg.get("motor", 0.0)
     return vehicle.mass_kg - _component_mass(vehicle, vehicle.driveline.configuration, motor_mass)
 
 

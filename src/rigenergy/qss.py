@@ -123,7 +123,11 @@ def _simulate_qss(vehicle: Vehicle, cycle: Cycle, *, battery_temperature_C, soc0
     w_wheel = v / r
     moving = v > 0.0
     # broadcast everything to the common (batch, time) shape
-    shape = np.broadcast_shapes(np.shape(p_wheel), np.shape(np.asarray(m) * v), np.shape(np.asarray(r) * v))
+    n_b = batch_size(vehicle)
+    for extra in (soc0_pct, battery_temperature_C):
+        if np.ndim(extra) == 2 and n_b is None:
+            n_b = np.shape(extra)[0]
+    shape = (len(v),) if n_b is None else (n_b, len(v))
     p_wheel = np.broadcast_to(p_wheel, shape)
     w_wheel = np.broadcast_to(w_wheel, shape)
     a_b = np.broadcast_to(a, shape)
@@ -203,14 +207,15 @@ def _simulate_qss(vehicle: Vehicle, cycle: Cycle, *, battery_temperature_C, soc0
     def envelope_lo(bo):
         t_env = -bo["t_limit"]
         if topo.has_torque_converter:
-            # no regeneration through an open converter
-            t_env = np.where(locked, t_env, bo["t_inertia"] + bo["t_fric"])
+            # no regeneration through an open converter (within the envelope even then)
+            t_env = np.where(locked, t_env, np.maximum(bo["t_inertia"] + bo["t_fric"], t_env))
         return t_env
 
     def regen_lo(allow_regen):
         def lo(bo):
             # without regeneration the motor only coasts: zero torque at the shaft
-            return np.where(allow_regen, envelope_lo(bo), bo["t_inertia"] + bo["t_fric"])
+            env = envelope_lo(bo)
+            return np.where(allow_regen, env, np.maximum(bo["t_inertia"] + bo["t_fric"], env))
         return lo
 
     # ---- fixed point SOC <-> current
@@ -219,9 +224,13 @@ def _simulate_qss(vehicle: Vehicle, cycle: Cycle, *, battery_temperature_C, soc0
     resistance = bat.resistance_function(b, temp)
     iterations = 0
     p_bat_all = electrical(branch_out, envelope_lo)
+    limited = False  # whether a previous pass changed the torques in place
     for iterations in range(1, max_soc_iterations + 1):
         allow_regen = (soc < soc_max_regen) | ~moving_b
-        p_bat = p_bat_all if allow_regen.all() else electrical(branch_out, regen_lo(allow_regen))
+        if allow_regen.all() and not limited:
+            p_bat = p_bat_all
+        else:
+            p_bat = electrical(branch_out, regen_lo(allow_regen))
         ocv = bat.ocv_V(b, soc)
         rr = resistance(soc)
         if np.any(p_bat < 0.0):
@@ -231,6 +240,7 @@ def _simulate_qss(vehicle: Vehicle, cycle: Cycle, *, battery_temperature_C, soc0
             if np.any(over):
                 # regeneration beyond what the pack accepts: reduce the regen torque to meet p_min
                 p_bat = _limit_regen(branch_out, p_aux_bat, p_min, over, emap, vehicle)
+                limited = True
         current = _current(p_bat, ocv, rr, cycle, branch_out)
         soc_new = bat.soc_at_starts_pct(soc0, current, dt, b.capacity_Ah)
         change = np.max(np.abs(soc_new - soc))
@@ -273,8 +283,12 @@ def _simulate_qss(vehicle: Vehicle, cycle: Cycle, *, battery_temperature_C, soc0
             p_out = np.where(moving, p_out, 0.0)
             losses[name] = losses[name] + p - p_out
             p = p_out
-        # what the driveline does not deliver of the wheel demand, the friction brakes absorb
-        p_brake = p_brake + bo["br"].share * p_wheel - p
+        # what the driveline does not deliver of the wheel demand, the friction brakes absorb;
+        # elsewhere the two agree (to rounding) and the brake power is exactly zero
+        braking = t_m > bo["t_motor"] + 1e-12
+        if topo.has_torque_converter:
+            braking = braking | (~locked & (bo["p_t"] < 0.0))
+        p_brake = p_brake + np.where(braking, bo["br"].share * p_wheel - p, 0.0)
         motor_t.append(t_m)
     s["wheel_power_W"] = p_wheel
     s["brake_power_W"] = p_brake
