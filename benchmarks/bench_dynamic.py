@@ -60,8 +60,8 @@ def _run_python(dynamic, vehicle, cycle):
     ts, tt, tz = emap.kernel_arrays()
     out = np.zeros((n_out, len(dynamic.SIGNALS)))
     dynamic._run_one.py_func(P[0], v_ref, a_ref, cycle.grade[idx], dt, n_sub, tc.speed_ratio, tc.torque_ratio,
-                             tc.capacity_factor, b.ocv_soc_pct, b.ocv_cell_V, b.r_soc_pct,
-                             dynamic._battery_r_column(b), ts, tt, tz, False, out)
+                             tc.capacity_factor, b.ocv_soc_pct, b.ocv_cell_V, b.r_temperature_C, b.r_soc_pct,
+                             b.r_cell_mOhm, ts, tt, tz, False, out)
 
 
 if __name__ == "__main__":

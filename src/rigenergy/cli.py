@@ -19,6 +19,17 @@ def _cmd_simulate(args) -> int:
     return 0
 
 
+def _cmd_make_logs(args) -> int:
+    from .io import to_json
+    from .rig import make_logs
+
+    truth = make_logs(args.scenario, args.seed, args.out, truth_path=args.truth, scenarios_path=args.scenarios,
+                      vehicles_dir=args.vehicles)
+    sys.stdout.write(to_json({"scenario": truth["scenario"], "seed": truth["seed"], "out": args.out,
+                              "logs": sorted(truth["logs"])}))
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="rigenergy", description="Energy study of battery-electric drill rigs.")
     sub = p.add_subparsers(dest="command", required=True)
@@ -28,6 +39,14 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--mode", choices=["qss", "dynamic"], default="qss", help="quasi-static (backward) or dynamic (forward)")
     s.add_argument("--out", help="write the time series to this CSV (or .parquet) file")
     s.set_defaults(func=_cmd_simulate)
+    m = sub.add_parser("make-logs", help="make test logs with the virtual test rig (synthetic data)")
+    m.add_argument("--scenario", required=True, help="scenario name in the scenarios file")
+    m.add_argument("--seed", required=True, type=int, help="seed of every random choice")
+    m.add_argument("--out", required=True, help="directory for manifest.yaml and the CSV logs")
+    m.add_argument("--truth", help="where to write the truth file (default: OUT/truth.yaml)")
+    m.add_argument("--scenarios", default="config/rig/scenarios.yaml", help="scenarios file")
+    m.add_argument("--vehicles", default="config/vehicles", help="directory of vehicle files")
+    m.set_defaults(func=_cmd_make_logs)
     return p
 
 

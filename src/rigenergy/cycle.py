@@ -90,6 +90,14 @@ class Cycle:
         return pd.DataFrame({"time_s": self.time_s, "speed_kmh": self.speed_mps / KMH, "grade_pct": 100 * self.grade})
 
 
+def cycle_from_segments(d: dict, source: str = "<segments>") -> Cycle:
+    """A cycle from a segments mapping (the YAML format above, already parsed)."""
+    from .config import load_schema, validate
+
+    d = validate(dict(d), load_schema("cycle"), source)
+    return _from_segments(d, source)
+
+
 def _from_segments(d: dict, path) -> Cycle:
     rate = float(d["sample_rate_Hz"])
     knots_t, knots_v, seg_start, seg_grade = [0.0], [0.0], [], []

@@ -57,7 +57,9 @@ PARAMS = ("mass_kg", "aero_N_per_mps2", "rolling_resistance", "gravity_mps2", "w
           "coulomb_Nm", "viscous_Nms", "t_max_Nm", "p_max_W", "w_max_radps", "kc", "ki", "kw", "c0",
           "eta_inv", "p_aux_W", "p_aux_bat_W", "n_series", "r_factor", "capacity_Ah", "soc0_pct",
           "i_discharge_max_A", "i_charge_max_A", "u_min_V", "u_max_V", "kp", "ki_driver", "feedforward",
-          "soc_regen_max_pct", "brake_decel_mps2")
+          "soc_regen_max_pct", "brake_decel_mps2", "rc_r1_fraction", "rc_tau_s", "hysteresis_V", "hysteresis_rate_per_As",
+          "low_soc_gain", "low_soc_knee_pct", "temp_coeff_per_K", "temp_reference_C", "thermal_capacity_J_per_K",
+          "thermal_resistance_K_per_W", "ambient_C", "temperature0_C", "kickdown_accel_mps2", "kickdown_max_speed_mps")
 _P = {name: i for i, name in enumerate(PARAMS)}
 # integer column constants P_<NAME> (numba reads module globals as compile-time constants)
 globals().update({f"P_{name.upper()}": i for name, i in _P.items()})
@@ -70,36 +72,37 @@ SIGNALS = ("wheel_power_W", "brake_power_W", "inertia_power_W", "wheel_inertia_p
            "battery_power_W", "battery_current_A", "battery_voltage_V", "battery_ocv_V", "soc_pct",
            "soc_end_pct", "speed_mps", "speed_ref_mps", "accel_mps2", "grade", "motor_speed_radps",
            "motor_torque_Nm", "motor_electrical_power_W", "motor_mech_power_W", "lockup_engaged",
-           "motor_torque_exceeded", "battery_current_exceeded", "turbine_speed_radps")
+           "motor_torque_exceeded", "battery_current_exceeded", "turbine_speed_radps", "battery_temp_C",
+           "battery_rc_voltage_V", "battery_hysteresis_state", "kickdown")
 _S = {name: i for i, name in enumerate(SIGNALS)}
 globals().update({f"S_{name.upper()}": i for name, i in _S.items()})
 _NS = len(SIGNALS)
 
 
 @numba.njit(cache=True)
-def _table_loss(t, w, ts, tt, tz):
-    """Bilinear lookup in a (speed, torque) loss grid, clamped (scalar version for the kernel)."""
-    nw = ts.shape[0]
-    nt = tt.shape[0]
-    fw = np.interp(abs(w), ts, np.arange(nw) * 1.0)
-    ft = np.interp(t, tt, np.arange(nt) * 1.0)
-    i = min(int(fw), nw - 2)
-    j = min(int(ft), nt - 2)
-    a = fw - i
-    c = ft - j
-    return ((1 - a) * ((1 - c) * tz[i, j] + c * tz[i, j + 1]) + a * ((1 - c) * tz[i + 1, j] + c * tz[i + 1, j + 1]))
+def _bilinear(x, y, xg, yg, z):
+    """Bilinear lookup of z[i, j] = f(xg[i], yg[j]), clamped (scalar version for the kernel)."""
+    nx = xg.shape[0]
+    ny = yg.shape[0]
+    fx = np.interp(x, xg, np.arange(nx) * 1.0)
+    fy = np.interp(y, yg, np.arange(ny) * 1.0)
+    i = min(int(fx), nx - 2)
+    j = min(int(fy), ny - 2)
+    a = fx - i
+    c = fy - j
+    return (1 - a) * ((1 - c) * z[i, j] + c * z[i, j + 1]) + a * ((1 - c) * z[i + 1, j] + c * z[i + 1, j + 1])
 
 
 @numba.njit(cache=True)
 def _motor_loss(t, w, p, ts, tt, tz, has_table):
     loss = _analytic_loss(t, w, p[P_KC], p[P_KI], p[P_KW], p[P_C0])
     if has_table and (t != 0.0 or w != 0.0):
-        loss += _table_loss(t, w, ts, tt, tz)
+        loss += _bilinear(abs(w), t, ts, tt, tz)
     return loss
 
 
 @numba.njit(cache=True)
-def _run_one(p, v_ref, a_ref, grade, dt, n_sub, tc_phi, tc_psi, tc_xi, ocv_soc, ocv_cell, r_soc, r_cell,
+def _run_one(p, v_ref, a_ref, grade, dt, n_sub, tc_phi, tc_psi, tc_xi, ocv_soc, ocv_cell, r_temp, r_soc, r_grid,
              ts, tt, tz, has_table, out):
     m = p[P_MASS_KG]
     aero = p[P_AERO_N_PER_MPS2]
@@ -136,6 +139,11 @@ def _run_one(p, v_ref, a_ref, grade, dt, n_sub, tc_phi, tc_psi, tc_xi, ocv_soc, 
     locked = (not has_tc) or v >= p[P_ENGAGE_MPS]
     e_int = 0.0
     soc = p[P_SOC0_PCT]
+    v_rc = 0.0
+    hyst = 0.0
+    temp = p[P_TEMPERATURE0_C]
+    rc_decay = np.exp(-dt / p[P_RC_TAU_S])
+    kick = False
     acc = np.zeros(_NS)
     k_out = 0
     for k in range(n_steps):
@@ -173,11 +181,17 @@ def _run_one(p, v_ref, a_ref, grade, dt, n_sub, tc_phi, tc_psi, tc_xi, ocv_soc, 
             exceeded = 1.0
         # battery power limits -> torque limits
         ocv = n_series * np.interp(soc, ocv_soc, ocv_cell)
-        rb = r_fac * np.interp(soc, r_soc, r_cell)
-        i_hi = min(p[P_I_DISCHARGE_MAX_A], (ocv - p[P_U_MIN_V]) / rb)
-        i_lo = max(-p[P_I_CHARGE_MAX_A], (ocv - p[P_U_MAX_V]) / rb)
-        p_hi = (ocv - rb * i_hi) * i_hi - p[P_P_AUX_BAT_W]
-        p_lo = (ocv - rb * i_lo) * i_lo - p[P_P_AUX_BAT_W]
+        rb = r_fac * _bilinear(temp, soc, r_temp, r_soc, r_grid)  # bilinear R_cell(T, SOC)
+        if soc < p[P_LOW_SOC_KNEE_PCT]:
+            x = (p[P_LOW_SOC_KNEE_PCT] - soc) / p[P_LOW_SOC_KNEE_PCT]
+            rb *= 1.0 + p[P_LOW_SOC_GAIN] * x * x
+        if temp < p[P_TEMP_REFERENCE_C]:
+            rb *= 1.0 + p[P_TEMP_COEFF_PER_K] * (p[P_TEMP_REFERENCE_C] - temp)
+        e_src = ocv + p[P_HYSTERESIS_V] * hyst - v_rc  # source voltage behind R0
+        i_hi = min(p[P_I_DISCHARGE_MAX_A], (e_src - p[P_U_MIN_V]) / rb)
+        i_lo = max(-p[P_I_CHARGE_MAX_A], (e_src - p[P_U_MAX_V]) / rb)
+        p_hi = (e_src - rb * i_hi) * i_hi - p[P_P_AUX_BAT_W]
+        p_lo = (e_src - rb * i_lo) * i_lo - p[P_P_AUX_BAT_W]
         if w_m > 1e-6:
             t_bat_hi = p_hi * eta_inv / (n_mot * w_m)
             if t_cmd > t_bat_hi:
@@ -235,12 +249,14 @@ def _run_one(p, v_ref, a_ref, grade, dt, n_sub, tc_phi, tc_psi, tc_xi, ocv_soc, 
         pe = n_mot * (t_cmd * w_m + _motor_loss(t_cmd, w_m, p, ts, tt, tz, has_table))
         p_dc = pe / eta_inv if pe >= 0.0 else pe * eta_inv
         p_bat = p_dc + p[P_P_AUX_BAT_W]
-        disc = ocv * ocv - 4.0 * rb * p_bat
+        disc = e_src * e_src - 4.0 * rb * p_bat
         cur_exc = 0.0
         if disc < 0.0:
             disc = 0.0
             cur_exc = 1.0
-        cur = 2.0 * p_bat / (ocv + np.sqrt(disc))
+        cur = 2.0 * p_bat / (e_src + np.sqrt(disc))
+        # losses: R0 I^2, the RC branch (v_rc I) and the hysteresis voltage, so that OCV I = P + loss
+        loss_bat = cur * cur * rb + v_rc * cur - p[P_HYSTERESIS_V] * hyst * cur
         if cur > i_hi + 1e-9 or cur < i_lo - 1e-9:
             cur_exc = 1.0
         # ---- accumulate this step (powers at the step's state)
@@ -260,11 +276,15 @@ def _run_one(p, v_ref, a_ref, grade, dt, n_sub, tc_phi, tc_psi, tc_xi, ocv_soc, 
         acc[S_LOSS_STAGE2_W] += n_mot * (p1_out - p2_out) if v > 1e-9 else 0.0
         acc[S_AUX_POWER_W] += p[P_P_AUX_W]
         acc[S_LOSS_DCDC_W] += p[P_P_AUX_BAT_W] - p[P_P_AUX_W]
-        acc[S_LOSS_BATTERY_W] += cur * cur * rb
+        acc[S_LOSS_BATTERY_W] += loss_bat
         acc[S_BATTERY_INTERNAL_POWER_W] += ocv * cur
         acc[S_BATTERY_POWER_W] += p_bat
         acc[S_BATTERY_CURRENT_A] += cur
-        acc[S_BATTERY_VOLTAGE_V] += ocv - rb * cur
+        acc[S_BATTERY_VOLTAGE_V] += e_src - rb * cur
+        acc[S_BATTERY_TEMP_C] += temp
+        acc[S_BATTERY_RC_VOLTAGE_V] += v_rc
+        acc[S_BATTERY_HYSTERESIS_STATE] += hyst
+        acc[S_KICKDOWN] += 1.0 if kick else 0.0
         acc[S_BATTERY_OCV_V] += ocv
         acc[S_SPEED_MPS] += v
         acc[S_SPEED_REF_MPS] += vr
@@ -284,6 +304,13 @@ def _run_one(p, v_ref, a_ref, grade, dt, n_sub, tc_phi, tc_psi, tc_xi, ocv_soc, 
         if not saturated and not hold:
             e_int += e * dt
         soc -= 100.0 * cur * dt / q_as
+        if p[P_RC_R1_FRACTION] > 0.0:
+            v_rc = v_rc * rc_decay + p[P_RC_R1_FRACTION] * rb * cur * (1.0 - rc_decay)
+        if p[P_HYSTERESIS_V] > 0.0 and cur != 0.0:
+            target = -1.0 if cur > 0.0 else 1.0
+            hyst += min(p[P_HYSTERESIS_RATE_PER_AS] * abs(cur) * dt, 1.0) * (target - hyst)
+        if p[P_THERMAL_CAPACITY_J_PER_K] > 0.0:
+            temp += dt * (loss_bat - (temp - p[P_AMBIENT_C]) / p[P_THERMAL_RESISTANCE_K_PER_W]) / p[P_THERMAL_CAPACITY_J_PER_K]
         v_new = v + dv * dt
         if v_new < 0.0:
             v_new = 0.0
@@ -292,9 +319,11 @@ def _run_one(p, v_ref, a_ref, grade, dt, n_sub, tc_phi, tc_psi, tc_xi, ocv_soc, 
         else:
             w_p = max(w_p + dw_p * dt, 0.0)
         if has_tc:
-            if locked and v_new < p[P_DISENGAGE_MPS]:
+            kd = p[P_KICKDOWN_ACCEL_MPS2]
+            kick = kd > 0.0 and v_new < p[P_KICKDOWN_MAX_SPEED_MPS] and (ar > kd or (kick and ar > 0.5 * kd))
+            if locked and (v_new < p[P_DISENGAGE_MPS] or kick):
                 locked = False
-            elif (not locked) and v_new >= p[P_ENGAGE_MPS]:
+            elif (not locked) and v_new >= p[P_ENGAGE_MPS] and not kick:
                 j_veh = m_open * r * r / (i_tot * i_tot)
                 w_t_new = i_tot * v_new / r
                 w_c, e_c = tcm_lockup(j_ms, w_p, j_veh, w_t_new)
@@ -320,10 +349,10 @@ tcm_lockup = tcm.lockup_engagement
 
 
 @numba.njit(parallel=True, cache=True)
-def _run_batch(P, v_ref, a_ref, grade, dt, n_sub, tc_phi, tc_psi, tc_xi, ocv_soc, ocv_cell, r_soc, r_cell,
+def _run_batch(P, v_ref, a_ref, grade, dt, n_sub, tc_phi, tc_psi, tc_xi, ocv_soc, ocv_cell, r_temp, r_soc, r_grid,
                ts, tt, tz, has_table, out):
     for b in numba.prange(P.shape[0]):
-        _run_one(P[b], v_ref, a_ref, grade, dt, n_sub, tc_phi, tc_psi, tc_xi, ocv_soc, ocv_cell, r_soc, r_cell,
+        _run_one(P[b], v_ref, a_ref, grade, dt, n_sub, tc_phi, tc_psi, tc_xi, ocv_soc, ocv_cell, r_temp, r_soc, r_grid,
                  ts, tt, tz, has_table, out[b])
 
 
@@ -386,6 +415,14 @@ def parameter_matrix(vehicle: Vehicle, batch: int) -> np.ndarray:
         "feedforward": 1.0 if vehicle.controller.driver_feedforward else 0.0,
         "soc_regen_max_pct": vehicle.controller.regen_soc_max_pct,
         "brake_decel_mps2": vehicle.controller.brake_max_decel_mps2,
+        "rc_r1_fraction": b.rc_r1_fraction, "rc_tau_s": b.rc_tau_s,
+        "hysteresis_V": b.hysteresis_cell_V * b.cells_in_series, "hysteresis_rate_per_As": b.hysteresis_rate_per_Ah / 3600.0,
+        "low_soc_gain": b.low_soc_gain, "low_soc_knee_pct": b.low_soc_knee_pct,
+        "temp_coeff_per_K": b.temperature_coeff_per_K, "temp_reference_C": b.temperature_reference_C,
+        "thermal_capacity_J_per_K": b.thermal_capacity_J_per_K, "thermal_resistance_K_per_W": b.thermal_resistance_K_per_W,
+        "ambient_C": b.ambient_C, "temperature0_C": b.temperature_C,
+        "kickdown_accel_mps2": vehicle.controller.kickdown_accel_mps2,
+        "kickdown_max_speed_mps": vehicle.controller.kickdown_max_speed_kmh * kmh,
     }
     P = np.empty((batch, len(PARAMS)))
     for name, val in cols.items():
@@ -393,11 +430,6 @@ def parameter_matrix(vehicle: Vehicle, batch: int) -> np.ndarray:
     if np.any(P[:, _P["j_motor_side_kgm2"]] <= 0) and tc is not None:
         raise SimulationError("the dynamic model needs a positive motor-side inertia with a torque converter")
     return P, (n1, n2), emap
-
-
-def _battery_r_column(b) -> np.ndarray:
-    t = float(np.clip(b.temperature_C, b.r_temperature_C[0], b.r_temperature_C[-1]))
-    return np.array([np.interp(t, b.r_temperature_C, b.r_cell_mOhm[:, j]) for j in range(b.r_cell_mOhm.shape[1])])
 
 
 def simulate_dynamic(vehicle: Vehicle, cycle: Cycle, *, batch: int | None = None, dt_s: float | None = None,
@@ -430,7 +462,8 @@ def simulate_dynamic(vehicle: Vehicle, cycle: Cycle, *, batch: int | None = None
     ts, tt, tz = emap.kernel_arrays()
     out = np.zeros((B, n_out, _NS))
     _run_batch(P, v_ref, a_ref, grade, dt, n_sub, tc_phi.astype(float), tc_psi.astype(float),
-               tc_xi.astype(float), b.ocv_soc_pct, b.ocv_cell_V * 1.0, b.r_soc_pct, _battery_r_column(b),
+               tc_xi.astype(float), b.ocv_soc_pct, b.ocv_cell_V * 1.0, b.r_temperature_C, b.r_soc_pct,
+               np.ascontiguousarray(b.r_cell_mOhm, dtype=float),
                ts, tt, np.ascontiguousarray(tz, dtype=float), emap.table_loss_W is not None, out)
     series = {}
     for name in SIGNALS:

@@ -128,6 +128,18 @@ class Battery:
     r_temperature_C: np.ndarray
     r_cell_mOhm: np.ndarray  # shape (n_temperature, n_soc)
     resistance_scale: Any = 1.0  # multiplies R_int; 1.0 = as tabulated (used for ageing studies)
+    # optional dynamics beyond the OCV-R model (zero = absent); see the schema's descriptions
+    rc_r1_fraction: Any = 0.0
+    rc_tau_s: Any = 60.0
+    hysteresis_cell_V: Any = 0.0
+    hysteresis_rate_per_Ah: Any = 1.0
+    low_soc_gain: Any = 0.0
+    low_soc_knee_pct: Any = 30.0
+    temperature_coeff_per_K: Any = 0.0
+    temperature_reference_C: Any = 25.0
+    thermal_capacity_J_per_K: Any = 0.0  # 0 = isothermal at temperature_C
+    thermal_resistance_K_per_W: Any = 1.0
+    ambient_C: Any = 20.0
 
     @property
     def capacity_Ah(self):
@@ -141,6 +153,8 @@ class Controller:
     driver_feedforward: bool = True
     regen_soc_max_pct: float = 98.0
     brake_max_decel_mps2: float = 3.0
+    kickdown_accel_mps2: float = 0.0
+    kickdown_max_speed_kmh: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -264,12 +278,27 @@ def vehicle_from_dict(d: dict, path: str | Path = "<dict>") -> Vehicle:
     if np.any(rm <= 0):
         raise ConfigError(path, "expected positive resistances", key="battery.resistance.cell_resistance_mOhm")
     cell = Cell(**b["cell"])
+    extra = {}
+    if "rc_pair" in b:
+        extra.update(rc_r1_fraction=b["rc_pair"]["r1_fraction"], rc_tau_s=b["rc_pair"]["tau_s"])
+    if "hysteresis" in b:
+        extra.update(hysteresis_cell_V=b["hysteresis"]["half_width_cell_V"],
+                     hysteresis_rate_per_Ah=b["hysteresis"]["rate_per_Ah"])
+    if "low_soc_resistance" in b:
+        extra.update(low_soc_gain=b["low_soc_resistance"]["gain"], low_soc_knee_pct=b["low_soc_resistance"]["knee_soc_pct"])
+    if "temperature_resistance" in b:
+        extra.update(temperature_coeff_per_K=b["temperature_resistance"]["coeff_per_K"],
+                     temperature_reference_C=b["temperature_resistance"]["reference_C"])
+    if "thermal" in b:
+        extra.update(thermal_capacity_J_per_K=b["thermal"]["heat_capacity_J_per_K"],
+                     thermal_resistance_K_per_W=b["thermal"]["thermal_resistance_K_per_W"],
+                     ambient_C=b["thermal"].get("ambient_C", 20.0))
     if cell.min_voltage_V >= cell.max_voltage_V:
         raise ConfigError(path, "expected min_voltage_V < max_voltage_V", key="battery.cell.min_voltage_V")
     battery = Battery(
         chemistry=b["chemistry"], cells_in_series=b["cells_in_series"], cells_in_parallel=b["cells_in_parallel"],
         initial_soc_pct=b["initial_soc_pct"], temperature_C=b["temperature_C"], cell=cell,
-        ocv_soc_pct=soc, ocv_cell_V=ocv, r_soc_pct=rs, r_temperature_C=rt, r_cell_mOhm=rm,
+        ocv_soc_pct=soc, ocv_cell_V=ocv, r_soc_pct=rs, r_temperature_C=rt, r_cell_mOhm=rm, **extra,
     )
     sim = d.get("simulation", {})
     return Vehicle(

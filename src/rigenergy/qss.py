@@ -220,10 +220,13 @@ def _simulate_qss(vehicle: Vehicle, cycle: Cycle, *, battery_temperature_C, soc0
 
     # ---- fixed point SOC <-> current
     moving_b = np.broadcast_to(moving, shape)
-    soc = np.broadcast_to(np.asarray(soc0, dtype=float), shape[:-1] + (1,)) * np.ones(shape)
+    # first guess of the SOC trajectory: coulomb counting of P / OCV(SOC0), no resistance; it
+    # saves one full pass of the fixed point below
+    p_guess = electrical(branch_out, envelope_lo)
+    soc = bat.soc_at_starts_pct(soc0, p_guess / bat.ocv_V(b, np.asarray(soc0, dtype=float)), dt, b.capacity_Ah)
     resistance = bat.resistance_function(b, temp)
     iterations = 0
-    p_bat_all = electrical(branch_out, envelope_lo)
+    p_bat_all = p_guess
     limited = False  # whether a previous pass changed the torques in place
     for iterations in range(1, max_soc_iterations + 1):
         allow_regen = (soc < soc_max_regen) | ~moving_b

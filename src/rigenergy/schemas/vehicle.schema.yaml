@@ -160,6 +160,47 @@ properties:
         properties:
           soc_pct: {$ref: "#/$defs/numlist"}
           cell_voltage_V: {$ref: "#/$defs/numlist"}
+      rc_pair:
+        type: object
+        additionalProperties: false
+        description: "one RC polarisation pair: R1 = r1_fraction * R0(SOC, T), time constant tau_s"
+        required: [r1_fraction, tau_s]
+        properties:
+          r1_fraction: {$ref: "#/$defs/nonneg"}
+          tau_s: {$ref: "#/$defs/pos"}
+      hysteresis:
+        type: object
+        additionalProperties: false
+        description: "one-state OCV hysteresis: OCV + half_width * h, dh/dt = rate * |I| / 3600 * (-sign(I) - h)"
+        required: [half_width_cell_V, rate_per_Ah]
+        properties:
+          half_width_cell_V: {$ref: "#/$defs/nonneg"}
+          rate_per_Ah: {$ref: "#/$defs/pos"}
+      low_soc_resistance:
+        type: object
+        additionalProperties: false
+        description: "R0 times 1 + gain * ((knee - SOC) / knee)^2 below the knee, beyond the table"
+        required: [gain, knee_soc_pct]
+        properties:
+          gain: {$ref: "#/$defs/nonneg"}
+          knee_soc_pct: {$ref: "#/$defs/pos"}
+      temperature_resistance:
+        type: object
+        additionalProperties: false
+        description: "R0 times 1 + coeff_per_K * (reference_C - T) below the reference, beyond the table"
+        required: [coeff_per_K, reference_C]
+        properties:
+          coeff_per_K: {$ref: "#/$defs/nonneg"}
+          reference_C: {type: number}
+      thermal:
+        type: object
+        additionalProperties: false
+        description: "lumped pack temperature: C dT/dt = losses - (T - T_ambient) / R_th (dynamic mode)"
+        required: [heat_capacity_J_per_K, thermal_resistance_K_per_W]
+        properties:
+          heat_capacity_J_per_K: {$ref: "#/$defs/pos"}
+          thermal_resistance_K_per_W: {$ref: "#/$defs/pos"}
+          ambient_C: {type: number, default: 20}
       resistance:
         type: object
         additionalProperties: false
@@ -180,6 +221,11 @@ properties:
       driver_feedforward: {type: boolean, default: true}
       regen_soc_max_pct: {type: number, minimum: 0, maximum: 100, default: 98}
       brake_max_decel_mps2: {$ref: "#/$defs/pos", default: 3.0}
+      kickdown_accel_mps2:
+        $ref: "#/$defs/nonneg"
+        default: 0
+        description: "open the lockup clutch when the reference acceleration exceeds this (0 = never)"
+      kickdown_max_speed_kmh: {$ref: "#/$defs/nonneg", default: 0}
   simulation:
     type: object
     additionalProperties: false
