@@ -85,9 +85,13 @@ def soc_after_pct(soc0_pct, current_A, dt_s, capacity_Ah):
 
 def soc_at_starts_pct(soc0_pct, current_A, dt_s, capacity_Ah):
     """SOC at the start of every interval (the value the OCV and R are evaluated at)."""
-    after = soc_after_pct(soc0_pct, current_A, dt_s, capacity_Ah)
-    start = np.broadcast_to(np.asarray(soc0_pct, dtype=float), after.shape[:-1] + (1,))
-    return np.concatenate([start, after[..., :-1]], axis=-1)
+    charge = current_A * dt_s
+    out = np.empty(np.shape(charge))
+    out[..., 0] = 0.0
+    np.cumsum(charge[..., :-1], axis=-1, out=out[..., 1:])
+    out *= -100.0 / (3600.0 * capacity_Ah)
+    out += soc0_pct
+    return out
 
 
 def current_limits_A(battery, ocv, r_ohm):

@@ -227,16 +227,21 @@ def _simulate_qss(vehicle: Vehicle, cycle: Cycle, *, battery_temperature_C, soc0
     resistance = bat.resistance_function(b, temp)
     iterations = 0
     p_bat_all = p_guess
+    any_regen = bool(np.any(p_bat_all < 0.0))
     limited = False  # whether a previous pass changed the torques in place
     for iterations in range(1, max_soc_iterations + 1):
-        allow_regen = (soc < soc_max_regen) | ~moving_b
-        if allow_regen.all() and not limited:
+        if np.max(soc) < soc_max_regen:
+            allow_all = True
+        else:
+            allow_regen = (soc < soc_max_regen) | ~moving_b
+            allow_all = bool(allow_regen.all())
+        if allow_all and not limited:
             p_bat = p_bat_all
         else:
-            p_bat = electrical(branch_out, regen_lo(allow_regen))
+            p_bat = electrical(branch_out, regen_lo(allow_regen if not allow_all else True))
         ocv = bat.ocv_V(b, soc)
         rr = resistance(soc)
-        if np.any(p_bat < 0.0):
+        if (p_bat is not p_bat_all or any_regen) and np.any(p_bat < 0.0):
             i_min, _ = bat.current_limits_A(b, ocv, rr)
             p_min = bat.power_at_current_W(ocv, rr, i_min)
             over = p_bat < p_min - 1e-9
@@ -247,13 +252,13 @@ def _simulate_qss(vehicle: Vehicle, cycle: Cycle, *, battery_temperature_C, soc0
         current = _current(p_bat, ocv, rr, cycle, branch_out)
         soc_new = bat.soc_at_starts_pct(soc0, current, dt, b.capacity_Ah)
         change = np.max(np.abs(soc_new - soc))
-        soc = soc_new
         if change < soc_tol_pct:
             break
-    # ocv, rr and current belong to the previous iterate, which differs from `soc` by less than
-    # soc_tol_pct / 100 (the iteration contracts by about 150x per pass on the shipped cycles)
+        soc = soc_new
+    # `soc` is the iterate OCV and R were evaluated at; coulomb counting of the resulting current
+    # differs from it by less than soc_tol_pct (each pass contracts the change about 150-fold)
     u = bat.terminal_voltage_V(ocv, rr, current)
-    soc_end = soc + (-100.0 / (3600.0 * b.capacity_Ah)) * current * dt
+    soc_end = bat.soc_after_pct(soc0, current, dt, b.capacity_Ah)  # coulomb count of the final current
     i_lo, i_hi = bat.current_limits_A(b, ocv, rr)
 
     # ---- brakes and per-component accounting (forward from the torque actually used)
