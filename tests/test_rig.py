@@ -79,16 +79,24 @@ def test_logger_imperfections_are_present():
     assert opened.sum() > 20
 
 
-def test_bms_soc_drifts_from_the_truth_with_capacity_fade():
+def test_bms_soc_counts_with_the_nominal_capacity_and_drifts_from_the_truth():
     truth = yaml.safe_load((ROOT / "data/rig_truth/shipped.yaml").read_text())
-    df = _read(RAW / "tv-battery-01.csv")
-    bms_drop = df["battery_soc_pct"].dropna().iloc[0] - df["battery_soc_pct"].dropna().iloc[-1]
+    nominal_ah = load_vehicle(ROOT / "config/vehicles/test_vehicle.yaml").battery.capacity_Ah
+    df = _read(RAW / "tv-battery-01.csv").interpolate()
+    # while driving (no rest): the BMS's SOC falls by the counted charge over the NOMINAL capacity
+    w = (df["time_s"] >= 100) & (df["time_s"] <= 400)
+    d = df[w]
+    charge_Ah = np.trapezoid(d["battery_current_A"], d["time_s"]) / 3600
+    drop = d["battery_soc_pct"].iloc[0] - d["battery_soc_pct"].iloc[-1]
+    assert drop == pytest.approx(100 * charge_Ah / nominal_ah, abs=0.15)
+    # over the whole deep discharge it drifts from the true SOC (fewer true ampere-hours), less
+    # than pure counting would because it re-estimates from the OCV at standstills
     log = truth["logs"]["tv-battery-01"]
     true_drop = log["start_soc_pct"] - log["end_soc_pct"]
     fade = truth["effects"]["capacity_fade"]["magnitude"]
-    # the BMS counts with the nominal capacity: its drop is (1 - fade) of the true one
-    assert bms_drop == pytest.approx(true_drop * (1 - fade), rel=0.02)
+    drift = df["battery_soc_pct"].iloc[-1] - log["end_soc_pct"]
     assert true_drop > 30  # a deep discharge, as the battery-focused log promises
+    assert 0.5 < drift < 0.8 * fade * true_drop
 
 
 def test_aged_battery_and_hidden_effects_in_truth():

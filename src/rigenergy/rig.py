@@ -80,6 +80,31 @@ def _drive(truth: Vehicle, log: dict) -> tuple[Cycle, object]:
     return cyc, simulate_dynamic(vehicle, cyc, dt_s=RIG_DT_S, output_dt_s=0.1)
 
 
+BMS_REST_S = 20.0          # standstill this long lets the BMS re-estimate SOC from the OCV
+BMS_REST_TAU_S = 15.0      # how fast it pulls its SOC towards that estimate
+BMS_OCV_ERROR_PCT = 0.5    # standard deviation of an OCV-based SOC estimate (LFP plateau)
+
+
+def bms_soc(true_soc, current_A, speed_mps, dt_s, nominal_capacity_Ah, soc0, rng):
+    """The BMS's SOC: coulomb counting of its own current measurement with the nominal capacity
+    (so it drifts when the capacity has faded or the sensor is offset), pulled towards an
+    OCV-based estimate of the true SOC (with an error) after 20 s at a standstill."""
+    n = len(true_soc)
+    still = speed_mps < 0.01
+    run = np.zeros(n)
+    for k in range(1, n):
+        run[k] = run[k - 1] + dt_s[k - 1] if still[k] else 0.0
+    gain = np.where(run >= BMS_REST_S, 1.0 - np.exp(-dt_s / BMS_REST_TAU_S), 0.0)
+    ocv_err = rng.normal(0.0, BMS_OCV_ERROR_PCT)
+    step = -100.0 * current_A * dt_s / (3600.0 * nominal_capacity_Ah)
+    out = np.empty(n)
+    soc = soc0
+    for k in range(n):
+        out[k] = soc
+        soc = soc + step[k] + gain[k] * (true_soc[k] + ocv_err - soc)
+    return out
+
+
 def _quantise(x: np.ndarray, step: float) -> np.ndarray:
     return np.round(x / step) * step
 
@@ -96,9 +121,8 @@ def logger_table(scenario: Scenario, log: dict, cycle: Cycle, result, rng: np.ra
     truth = scenario.truth
     r = truth.wheel_radius_m
     current = s["battery_current_A"] + effects.get("current_sensor_offset", 0.0)
-    # the BMS counts its own (offset) current with the nominal capacity it was configured with
-    q_nominal = scenario.nominal.battery.capacity_Ah
-    bms = float(log["start_soc_pct"]) - 100.0 * np.concatenate([[0.0], np.cumsum(current * result.dt_s)[:-1]]) / (3600 * q_nominal)
+    bms = bms_soc(s["soc_pct"], current, s["speed_mps"], result.dt_s, scenario.nominal.battery.capacity_Ah,
+                  float(log["start_soc_pct"]), rng)
     idx = np.clip(np.searchsorted(cycle.time_s, t_nom, side="right") - 1, 0, len(cycle.grade) - 1)
     grade_logged = 100.0 * cycle.grade[idx] * (1.0 + effects.get("grade_error", 0.0))
     cols = {
