@@ -20,7 +20,7 @@ scenarios:
       battery.thermal_capacity_J_per_K: 770000.0      # 384 cells x 2 kg x 1000 J/(kg K)
       battery.thermal_resistance_K_per_W: 0.01        # to the coolant / ambient
       controller.kickdown_accel_mps2: 0.45            # hard accelerations open the lockup clutch
-      controller.kickdown_max_speed_kmh: 9.0
+      controller.kickdown_max_speed_kmh: 11.0
     effects:
       capacity_fade: 0.12          # 12 % of the capacity lost
       resistance_growth: 0.35      # R_int 35 % above the table

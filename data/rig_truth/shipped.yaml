@@ -34,22 +34,22 @@ logs:
     lockup_open_s: 87.5
     start_soc_pct: 80.0
   tv-track-01:
-    battery_energy_kWh: 14.389
-    battery_temp_end_C: 23.725
+    battery_energy_kWh: 14.3907
+    battery_temp_end_C: 23.726
     battery_temp_start_C: 26.0
     distance_m: 3366.15
     duration_s: 1799.9999999999995
-    end_soc_pct: 75.2156
-    lockup_open_s: 128.4
+    end_soc_pct: 75.2141
+    lockup_open_s: 143.3
     start_soc_pct: 88.0
   tv-track-02:
-    battery_energy_kWh: 9.7493
-    battery_temp_end_C: 10.556
+    battery_energy_kWh: 9.7516
+    battery_temp_end_C: 10.558
     battery_temp_start_C: 11.0
     distance_m: 2068.83
     duration_s: 1199.9999999999998
-    end_soc_pct: 84.3626
-    lockup_open_s: 42.6
+    end_soc_pct: 84.3606
+    lockup_open_s: 48.4
     start_soc_pct: 93.0
 note: 'Known only to the rig: the pipeline never reads this file; tests and benchmarks
   use it to score what the pipeline recovered.'
@@ -67,7 +67,7 @@ truth_parameters:
   battery.thermal_capacity_J_per_K: 770000.0
   battery.thermal_resistance_K_per_W: 0.01
   controller.kickdown_accel_mps2: 0.45
-  controller.kickdown_max_speed_kmh: 9.0
+  controller.kickdown_max_speed_kmh: 11.0
   driveline.transmission.coulomb_friction_Nm: 11.5
   driveline.transmission.inertia_kgm2: 1.35
   driveline.transmission.viscous_friction_Nms: 0.035
