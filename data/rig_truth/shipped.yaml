@@ -16,39 +16,39 @@ effects:
     unit: fraction
 logs:
   tv-battery-01:
-    battery_energy_kWh: 44.8589
+    battery_energy_kWh: 44.8601
     battery_temp_end_C: 25.799
     battery_temp_start_C: 24.0
     distance_m: 5173.87
     duration_s: 2700.0
-    end_soc_pct: 11.3442
+    end_soc_pct: 11.3431
     lockup_open_s: 43.0
     start_soc_pct: 52.0
   tv-ramp-01:
-    battery_energy_kWh: 12.3275
+    battery_energy_kWh: 12.3279
     battery_temp_end_C: 24.896
     battery_temp_start_C: 27.0
     distance_m: 2583.3
     duration_s: 1799.9999999999995
-    end_soc_pct: 69.0088
-    lockup_open_s: 87.5
+    end_soc_pct: 69.0084
+    lockup_open_s: 87.4
     start_soc_pct: 80.0
   tv-track-01:
-    battery_energy_kWh: 14.3907
+    battery_energy_kWh: 14.3934
     battery_temp_end_C: 23.726
     battery_temp_start_C: 26.0
     distance_m: 3366.15
     duration_s: 1799.9999999999995
-    end_soc_pct: 75.2141
-    lockup_open_s: 143.3
+    end_soc_pct: 75.2117
+    lockup_open_s: 143.9
     start_soc_pct: 88.0
   tv-track-02:
-    battery_energy_kWh: 9.7516
+    battery_energy_kWh: 9.7524
     battery_temp_end_C: 10.558
     battery_temp_start_C: 11.0
     distance_m: 2068.83
     duration_s: 1199.9999999999998
-    end_soc_pct: 84.3606
+    end_soc_pct: 84.3599
     lockup_open_s: 48.4
     start_soc_pct: 93.0
 note: 'Known only to the rig: the pipeline never reads this file; tests and benchmarks

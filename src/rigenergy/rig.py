@@ -41,7 +41,7 @@ DEFAULT_RESOLUTION = {"vehicle_speed_kmh": 0.01, "wheel_speed_rpm": 0.01, "motor
 DECIMALS = {"time_s": 3, "vehicle_speed_kmh": 2, "motor_speed_rpm": 1, "motor_torque_Nm": 1, "lockup_clutch": 0,
             "battery_voltage_V": 1, "battery_current_A": 1, "battery_soc_pct": 1, "battery_temp_C": 1,
             "wheel_speed_rpm": 2, "grade_pct": 1, "ambient_temp_C": 1}
-RIG_DT_S = 0.01
+RIG_DT_S = 0.002  # 2 ms: the converter-pump dynamics (time constant ~70 ms) converged
 
 
 @dataclass(frozen=True)

@@ -30,6 +30,41 @@ _EPS = 1e-9
 
 
 @register_jitable
+def pump_torque_Nm(w_pump, w_turbine, phi_tab, xi_tab, rho_d5):
+    """The pump (impeller) torque alone, as in :func:`torques_Nm` (one table lookup less)."""
+    forward = w_turbine <= w_pump
+    ratio = select(forward, w_turbine / np.maximum(w_pump, _EPS), w_pump / np.maximum(w_turbine, _EPS))
+    xi = np.interp(ratio, phi_tab, xi_tab)
+    return select(forward, xi * rho_d5 * w_pump * w_pump, -xi * rho_d5 * w_turbine * w_turbine)
+
+
+UNIFORM_POINTS = 2001  # resampling of the capacity table for the fast lookup (step 0.0005)
+
+
+def uniform_capacity_table(phi_tab, xi_tab, n: int = UNIFORM_POINTS) -> np.ndarray:
+    """xi on a uniform speed-ratio grid over [0, 1]; exact where the knots lie on the grid."""
+    return np.interp(np.linspace(0.0, 1.0, n), phi_tab, xi_tab)
+
+
+@register_jitable
+def pump_torque_uniform_Nm(w_pump, w_turbine, xi_uniform, rho_d5):
+    """:func:`pump_torque_Nm` with the capacity table resampled by :func:`uniform_capacity_table`:
+    index arithmetic instead of a search (scalar use in compiled kernels; about 2x faster)."""
+    if w_turbine <= w_pump:
+        ratio = w_turbine / max(w_pump, _EPS)
+        scale = w_pump * w_pump
+        sign = 1.0
+    else:
+        ratio = w_pump / max(w_turbine, _EPS)
+        scale = w_turbine * w_turbine
+        sign = -1.0
+    f = ratio * (xi_uniform.shape[0] - 1)
+    i = min(int(f), xi_uniform.shape[0] - 2)
+    xi = xi_uniform[i] + (f - i) * (xi_uniform[i + 1] - xi_uniform[i])
+    return sign * xi * rho_d5 * scale
+
+
+@register_jitable
 def torques_Nm(w_pump, w_turbine, phi_tab, psi_tab, xi_tab, rho_d5):
     """(T_pump, T_turbine) for non-negative speeds; ``rho_d5`` = fluid density * diameter^5."""
     forward = w_turbine <= w_pump
