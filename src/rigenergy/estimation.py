@@ -260,8 +260,14 @@ def fit_slsqp(problem: TransmissionProblem, bounds, x0, sl: SLSQPSettings, metho
     history = []
     h = sl.step
 
+    last = {}
+
     def f(u):
-        return float(problem.evaluate(_denormalise(u, bounds))[0])
+        key = tuple(np.asarray(u, dtype=float))
+        if key not in last:  # the callback asks again for the accepted point: no second simulation
+            last.clear()
+            last[key] = float(problem.evaluate(_denormalise(u, bounds))[0])
+        return last[key]
 
     def grad(u):
         # central differences for all three parameters in ONE batched simulation (6 rows)
@@ -374,6 +380,20 @@ def count_local_minima(grid, rel_tol: float = 1e-6) -> int:
     return max(int(is_min.sum()), 1) if np.isfinite(f).any() else 0
 
 
+def separate_minima(grid, rel_gap: float = 0.01) -> int:
+    """Local minima (as :func:`count_local_minima`) whose objective lies more than ``rel_gap`` above
+    the grid's lowest value: minima of another basin, not ripples on one valley floor."""
+    f = np.asarray(grid, dtype=float)
+    pad = np.pad(f, 1, constant_values=np.inf)
+    core = pad[1:-1, 1:-1]
+    is_min = np.ones_like(core, dtype=bool)
+    for di in (-1, 0, 1):
+        for dj in (-1, 0, 1):
+            if di or dj:
+                is_min &= core <= pad[1 + di:pad.shape[0] - 1 + di, 1 + dj:pad.shape[1] - 1 + dj]
+    return int(np.sum(is_min & (core > np.nanmin(f) * (1 + rel_gap))))
+
+
 # ----------------------------------------------------------------------------- the study
 
 def _row(run: dict) -> dict:
@@ -403,6 +423,7 @@ def estimate_transmission(fit: list[TransmissionData], vehicle: Vehicle, setting
     maps = [objective_map(problem, theta, settings.bounds, pair, settings.map_points) for pair in ((0, 1), (1, 2))]
     for mp in maps:
         mp["local_minima"] = count_local_minima(mp["objective"])
+        mp["other_basins"] = separate_minima(mp["objective"])
     validation = []
     for d in validate:
         vp = TransmissionProblem([d], vehicle, settings.substeps)

@@ -1,0 +1,76 @@
+"""Stage functions for the validation and estimation rules (one call per rule; also usable from Python).
+
+Output keys are documented in docs/validation.md. Wall-clock times go to separate ``timings``
+files so that everything else is byte-identical from run to run.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from .estimation import (PARAMETERS, RPM, EstimationSettings, TransmissionProblem, estimate_transmission,
+                         transmission_data)
+from .figures import save_figure
+from .io import write_json, write_table
+from .params import load_vehicle
+from .validation import validate_battery, validate_torque_converter
+from .validation_figures import (battery_validation_figure, convergence_figure, objective_map_figure,
+                                 speed_fit_figure, torque_converter_figure)
+
+
+def battery_stage(table_path, vehicle_path, log_id: str, out_json, out_series, out_figure) -> dict:
+    table = pd.read_parquet(table_path)
+    series, summary = validate_battery(table, load_vehicle(vehicle_path), log_id)
+    write_table(out_series, series)
+    write_json(out_json, summary)
+    save_figure(battery_validation_figure(series, summary, log_id), out_figure)
+    return summary
+
+
+def _strip_times(report: dict) -> tuple[dict, dict]:
+    """Split wall times (not reproducible) from the rest of the estimation report."""
+    timings = {"runs": [{"method": r["method"], "start": r["start"], "wall_time_s": r["wall_time_s"]}
+                        for r in report["runs"]]}
+    clean = dict(report)
+    clean["runs"] = [{k: v for k, v in r.items() if k != "wall_time_s"} for r in report["runs"]]
+    clean["table"] = [{k: v for k, v in r.items() if k != "wall_time_s"} for r in report["table"]]
+    return clean, timings
+
+
+def estimation_stage(fit_tables: dict, validate_tables: dict, vehicle_path, settings: dict, out_json,
+                     out_timings, figures: dict) -> dict:
+    """``fit_tables``/``validate_tables``: log id -> cleaned table path. ``figures``: name -> path for
+    'convergence', 'map' and 'speed_fit'."""
+    vehicle = load_vehicle(vehicle_path)
+    st = EstimationSettings.from_dict(settings)
+    fit = [transmission_data(pd.read_parquet(p), vehicle, lid, st.min_interval_samples) for lid, p in fit_tables.items()]
+    val = [transmission_data(pd.read_parquet(p), vehicle, lid, st.min_interval_samples)
+           for lid, p in validate_tables.items()]
+    report = estimate_transmission(fit, vehicle, st, val, methods=tuple(settings.get("methods", ("ga", "slsqp", "hybrid"))))
+    clean, timings = _strip_times(report)
+    write_json(out_json, clean)
+    write_json(out_timings, timings)
+    save_figure(convergence_figure(report), figures["convergence"])
+    save_figure(objective_map_figure(report), figures["map"])
+    problem = TransmissionProblem(fit[:1], vehicle, st.substeps)
+    nominal = [report["nominal"][k] for k in PARAMETERS]
+    estimate = [report["estimate"][k] for k in PARAMETERS]
+    sim = problem.simulate(np.array([nominal, estimate]))[0]
+    save_figure(speed_fit_figure(fit[0], sim[0], sim[1], report), figures["speed_fit"])
+    return clean
+
+
+def torque_converter_stage(table_path, vehicle_path, transmission_json, log_id: str, out_json, out_figure) -> dict:
+    import json
+
+    est = json.loads(Path(transmission_json).read_text())["estimate"]
+    series, summary = validate_torque_converter(pd.read_parquet(table_path), load_vehicle(vehicle_path), est, log_id)
+    write_json(out_json, summary)
+    save_figure(torque_converter_figure(series, summary, log_id), out_figure)
+    return summary
+
+
+__all__ = ["battery_stage", "estimation_stage", "torque_converter_stage", "RPM"]

@@ -1,0 +1,98 @@
+# Stage 1: validation against the logs and transmission parameter estimation (docs/validation.md,
+# thesis 3.3 and 4.1-4.2). Inputs are the cleaned logs of the ingest stage.
+
+VAL = config.get("validation", {})
+EST = config["estimation"]
+LOG_VEHICLE = {e.id: str(e.vehicle_path) for e in INGEST_LOGS}
+
+
+def _known(ids, key):
+    missing = [i for i in ids if i not in LOG_VEHICLE]
+    if missing and INGEST_IDS:
+        raise WorkflowError(f"config {key}: unknown log id(s) {missing}; the manifest has {INGEST_IDS}")
+    return [i for i in ids if i in LOG_VEHICLE]
+
+
+BATTERY_LOGS = INGEST_IDS if VAL.get("battery_logs", "all") == "all" else _known(VAL["battery_logs"], "validation.battery_logs")
+TC_LOGS = _known(VAL.get("torque_converter_logs", []), "validation.torque_converter_logs")
+FIT_LOGS = _known(EST["fit_logs"], "estimation.fit_logs")
+VALIDATE_LOGS = _known(EST.get("validate_logs", []), "estimation.validate_logs")
+ESTIMATION_SETTINGS = {k: v for k, v in EST.items() if k not in ("fit_logs", "validate_logs", "vehicle_log")}
+
+
+def validation_targets():
+    if not INGEST_IDS:
+        return []
+    out = [f"results/validation/battery/{i}.json" for i in BATTERY_LOGS]
+    out += [f"results/figures/battery_validation_{i}.png" for i in BATTERY_LOGS]
+    if FIT_LOGS:
+        out += ["results/estimation/transmission.json", "results/figures/transmission_convergence.png",
+                "results/figures/transmission_objective_map.png", "results/figures/transmission_speed_fit.png"]
+        out += [f"results/validation/torque_converter/{i}.json" for i in TC_LOGS]
+        out += [f"results/figures/torque_converter_{i}.png" for i in TC_LOGS]
+    return out
+
+
+rule validate_battery:
+    """Battery model driven by the measured current and temperature vs the measured voltage and SOC."""
+    input:
+        table="results/logs/{log}.parquet",
+        vehicle=lambda w: LOG_VEHICLE[w.log],
+        code=library_modules("validation_stage"),
+    output:
+        json="results/validation/battery/{log}.json",
+        series="results/validation/battery/{log}.parquet",
+        figure=report("results/figures/battery_validation_{log}.png", caption="../report/battery_validation.rst",
+                      category="Validation", labels={"figure": "battery", "log": "{log}"}),
+    log:
+        "results/logs/validate_battery_{log}.log",
+    benchmark:
+        "results/benchmarks/validate_battery_{log}.tsv"
+    script:
+        "../scripts/validate_battery.py"
+
+
+rule estimate_transmission:
+    """Transmission inertia, coulomb and viscous friction by GA, SLSQP and GA+SLSQP (Table 4.1)."""
+    input:
+        fit=expand("results/logs/{log}.parquet", log=FIT_LOGS),
+        validate=expand("results/logs/{log}.parquet", log=VALIDATE_LOGS),
+        vehicle=LOG_VEHICLE.get(EST["vehicle_log"], "config/vehicles/test_vehicle.yaml"),
+        code=library_modules("validation_stage"),
+    output:
+        json="results/estimation/transmission.json",
+        timings="results/estimation/timings.json",
+        convergence=report("results/figures/transmission_convergence.png", caption="../report/transmission.rst",
+                           category="Estimation", labels={"figure": "convergence"}),
+        map=report("results/figures/transmission_objective_map.png", caption="../report/transmission.rst",
+                   category="Estimation", labels={"figure": "objective map"}),
+        speed_fit=report("results/figures/transmission_speed_fit.png", caption="../report/transmission.rst",
+                         category="Estimation", labels={"figure": "speed before/after"}),
+    params:
+        fit_logs=FIT_LOGS,
+        validate_logs=VALIDATE_LOGS,
+        settings=ESTIMATION_SETTINGS,
+    threads: 2
+    log:
+        "results/logs/estimate_transmission.log",
+    benchmark:
+        "results/benchmarks/estimate_transmission.tsv"
+    script:
+        "../scripts/estimate_transmission.py"
+
+
+rule validate_torque_converter:
+    """Pump and turbine speeds, modelled vs measured, where the lockup clutch is open (Figure 4.14)."""
+    input:
+        table="results/logs/{log}.parquet",
+        vehicle=lambda w: LOG_VEHICLE[w.log],
+        transmission="results/estimation/transmission.json",
+        code=library_modules("validation_stage"),
+    output:
+        json="results/validation/torque_converter/{log}.json",
+        figure=report("results/figures/torque_converter_{log}.png", caption="../report/torque_converter.rst",
+                      category="Validation", labels={"figure": "torque converter", "log": "{log}"}),
+    log:
+        "results/logs/validate_torque_converter_{log}.log",
+    script:
+        "../scripts/validate_torque_converter.py"
