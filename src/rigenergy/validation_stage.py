@@ -73,4 +73,40 @@ def torque_converter_stage(table_path, vehicle_path, transmission_json, log_id: 
     return summary
 
 
-__all__ = ["battery_stage", "estimation_stage", "torque_converter_stage", "RPM"]
+def estimate_from_raw(raw_dir, log_id: str, method: str, out_dir, config_path="config/config.yaml",
+                      vehicles_dir="config/vehicles") -> dict:
+    """``rigenergy estimate-transmission``: ingest one log in memory, estimate, write estimate.json.
+
+    Keys: inertia_kgm2, coulomb_friction_Nm, viscous_friction_Nms_per_rad, each with ``_std``,
+    correlation, objective (mean squared speed error, (rad/s)^2), rms_rpm, wall_time_s, method,
+    evaluations, log, n_samples.
+    """
+    from .config import read_yaml
+    from .errors import ConfigError
+    from .ingest import IngestSettings, clean_log, read_log, read_manifest
+
+    cfg = read_yaml(config_path)
+    entries = {e.id: e for e in read_manifest(raw_dir, vehicles_dir)}
+    if log_id not in entries:
+        raise ConfigError(Path(raw_dir) / "manifest.yaml", f"no log with this id; the manifest has {sorted(entries)}",
+                          key=log_id)
+    entry = entries[log_id]
+    table, _ = clean_log(read_log(entry.file), entry.vehicle, IngestSettings.from_mapping(cfg.get("ingest")))
+    est = dict(cfg.get("estimation", {}))
+    st = EstimationSettings.from_dict(est)
+    data = [transmission_data(table, entry.vehicle, log_id, st.min_interval_samples)]
+    report = estimate_transmission(data, entry.vehicle, st, methods=(method,))
+    run = report["runs"][0] if method != "slsqp" else min(report["runs"], key=lambda r: r["objective"])
+    out = {"log": log_id, "method": report["best_method"], "n_samples": report["n_samples"],
+           "objective": report["objective"], "rms_rpm": report["rms_rpm"],
+           "wall_time_s": sum(r["wall_time_s"] for r in report["runs"]), "evaluations": sum(r["evaluations"] for r in report["runs"]),
+           "correlation": report["correlation"], "parameters_referred_to": report["referred_to"]}
+    for k in PARAMETERS:
+        out[k] = report["estimate"][k]
+        out[f"{k}_std"] = report["std"][k]
+    out["best_run_start"] = run["start"]
+    write_json(Path(out_dir) / "estimate.json", out)
+    return out
+
+
+__all__ = ["battery_stage", "estimation_stage", "torque_converter_stage", "estimate_from_raw", "RPM"]

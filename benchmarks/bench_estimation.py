@@ -1,0 +1,49 @@
+"""Transmission estimation on the shipped test-track log (tv-track-01): GA with population 50 and
+100 generations (target < 30 s on 2 cores), SLSQP (target < 3 s), and the GA+SLSQP hybrid, which
+must reach the GA's objective within 1 % in under a third of the GA's time. Ratios to the thesis'
+AMESim times (Table 4.1: GA 2 h 23 min, NLPQL 59 s) are printed too."""
+
+from __future__ import annotations
+
+import time
+
+from _common import ROOT, report, save
+
+THESIS_GA_S = 2 * 3600 + 23 * 60
+THESIS_NLPQL_S = 59.0
+
+
+def main() -> list[dict]:
+    from rigenergy.estimation import (EstimationSettings, GASettings, TransmissionProblem, fit_ga, fit_hybrid,
+                                      fit_slsqp, transmission_data)
+    from rigenergy.ingest import IngestSettings, clean_log, read_log, read_manifest
+
+    entry = {e.id: e for e in read_manifest(ROOT / "data/raw", ROOT / "config/vehicles")}["tv-track-01"]
+    table, _ = clean_log(read_log(entry.file), entry.vehicle, IngestSettings())
+    data = [transmission_data(table, entry.vehicle, entry.id)]
+    st = EstimationSettings()
+    problem = TransmissionProblem(data, entry.vehicle, st.substeps)
+    problem.evaluate([[1.0, 10.0, 0.05]])  # compile (or load the numba cache) outside the timings
+    rows = []
+    ga_settings = GASettings(pop_size=max(50, st.ga.pop_size), n_gen=max(100, st.ga.n_gen), seed=st.ga.seed)
+    t = time.perf_counter()
+    ga = fit_ga(problem, st.bounds, ga_settings)
+    t_ga = time.perf_counter() - t
+    rows.append(report("GA, population 50 x 100 generations", t_ga, 30.0, evaluations=ga["evaluations"],
+                       ratio_to_thesis_GA=f"{t_ga / THESIS_GA_S:.5f}"))
+    t = time.perf_counter()
+    sl = fit_slsqp(problem, st.bounds, st.slsqp.starts[0], st.slsqp)
+    t_sl = time.perf_counter() - t
+    rows.append(report("SLSQP from the low start", t_sl, 3.0, evaluations=sl["evaluations"],
+                       ratio_to_thesis_NLPQL=f"{t_sl / THESIS_NLPQL_S:.4f}"))
+    t = time.perf_counter()
+    hy = fit_hybrid(problem, st.bounds, st.hybrid_ga, st.slsqp)
+    t_hy = time.perf_counter() - t
+    within = hy["objective"] <= ga["objective"] * 1.01
+    rows.append(report("GA+SLSQP hybrid", t_hy, t_ga / 3.0, evaluations=hy["evaluations"],
+                       objective_vs_GA=f"{hy['objective'] / ga['objective']:.4f}", within_1pct_of_GA=within))
+    return rows
+
+
+if __name__ == "__main__":
+    save(main(), "bench_estimation")
