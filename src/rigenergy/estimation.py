@@ -391,7 +391,9 @@ def separate_minima(grid, rel_gap: float = 0.01) -> int:
         for dj in (-1, 0, 1):
             if di or dj:
                 is_min &= core <= pad[1 + di:pad.shape[0] - 1 + di, 1 + dj:pad.shape[1] - 1 + dj]
-    return int(np.sum(is_min & (core > np.nanmin(f) * (1 + rel_gap))))
+    interior = np.zeros_like(is_min)
+    interior[1:-1, 1:-1] = True  # a minimum on the map's edge is where the valley leaves the map
+    return int(np.sum(is_min & interior & (core > np.nanmin(f) * (1 + rel_gap))))
 
 
 # ----------------------------------------------------------------------------- the study

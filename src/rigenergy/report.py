@@ -226,7 +226,7 @@ def _duty_section(summaries: Mapping[str, Mapping], duty: Mapping) -> dict:
 
 
 def build_report(summaries: Mapping[str, Mapping], figures: Mapping[str, str | Path], config: Mapping,
-                 stage_times: Mapping[str, float] | None = None) -> str:
+                 stage_times: Mapping[str, float] | None = None, stages_before=None, stages_after=None) -> str:
     """The report as one HTML string.
 
     ``summaries`` maps run ids ``'{vehicle}__{cycle}__{mode}'`` to summaries from
@@ -237,10 +237,14 @@ def build_report(summaries: Mapping[str, Mapping], figures: Mapping[str, str | P
     """
     duty = config.get("duty", {"vehicle": "boomer", "cycle": "boomer_ramp"})
     title = config.get("report", {}).get("title", "Battery-electric drill rigs: energy study")
-    sections = [("duty", "Boomer duty cycle: energy breakdown"), ("runs", "All simulation runs")]
+    before = [s for s in (stages_before or []) if s]
+    after = [s for s in (stages_after or []) if s]
+    sections = [(s["anchor"], s["heading"]) for s in before] + [("duty", "Boomer duty cycle: energy breakdown")]
+    sections += [(s["anchor"], s["heading"]) for s in after] + [("runs", "All simulation runs")]
     if stage_times:
         sections.append(("times", "Stage times"))
     sections.append(("provenance", "Provenance"))
+    numbers = {anchor: i + 1 for i, (anchor, _) in enumerate(sections)}
     runs = [{"id": k, **_run_facts(s)} for k, s in summaries.items()]  # in the caller's (config) order
     env = jinja2.Environment(loader=jinja2.PackageLoader("rigenergy", "templates"), autoescape=True,
                              undefined=jinja2.StrictUndefined, trim_blocks=True, lstrip_blocks=True,
@@ -250,6 +254,9 @@ def build_report(summaries: Mapping[str, Mapping], figures: Mapping[str, str | P
         digest=config_digest(config),
         versions=software_versions(),
         sections=sections,
+        numbers=numbers,
+        stages_before=before,
+        stages_after=after,
         duty=_duty_section(summaries, duty),
         thesis_note=THESIS_NOTE,
         figures={name: embed_image(path) for name, path in sorted(figures.items())},

@@ -71,8 +71,11 @@ def validate_battery(table, vehicle: Vehicle, log_id: str = "") -> tuple[pd.Data
     ok_s = np.isfinite(rs)
     wv = _window_rms(t, rv)
     ws = _window_rms(t, rs)
-    first = wv[0]["rms"] or np.nan
-    grown = [w for w in wv if w["rms"] is not None and w["rms"] > 2.0 * first]
+    rated = [w for w in wv if w["rms"] is not None]
+    largest = max(rated, key=lambda w: w["rms"]) if rated else None
+    hours = (t - t[0]) / 3600.0
+    trend_v = float(np.polyfit(hours[ok_v], rv[ok_v], 1)[0]) if ok_v.sum() > 2 else None
+    trend_s = float(np.polyfit(hours[ok_s], rs[ok_s], 1)[0]) if ok_s.sum() > 2 else None
     soc = s["soc_model_pct"].to_numpy()
     summary = {
         "log": log_id, "samples": int(ok_v.sum()),
@@ -83,7 +86,8 @@ def validate_battery(table, vehicle: Vehicle, log_id: str = "") -> tuple[pd.Data
         "soc_rms_pct": float(np.sqrt(np.mean(rs[ok_s] ** 2))), "soc_max_abs_pct": float(np.max(np.abs(rs[ok_s]))),
         "soc_end_residual_pct": float(rs[ok_s][-1]),
         "voltage_windows": wv, "soc_windows": ws,
-        "gap_grows_from_s": grown[0]["start_s"] if grown else None,
+        "largest_gap_window_s": [largest["start_s"], largest["end_s"]] if largest else None,
+        "voltage_trend_V_per_h": trend_v, "soc_trend_pct_per_h": trend_s,
         "voltage_residual_vs": {
             "soc_below_30_pct_mean_V": float(np.mean(rv[ok_v & (soc < 30)])) if np.any(ok_v & (soc < 30)) else None,
             "soc_above_30_pct_mean_V": float(np.mean(rv[ok_v & (soc >= 30)])) if np.any(ok_v & (soc >= 30)) else None,

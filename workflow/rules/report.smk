@@ -23,7 +23,12 @@ rule html_report:
     input:
         summaries=simulate_targets("json"),
         energy_breakdown="results/figures/energy_breakdown.png",
-        code=library_modules("report", "io"),
+        quality=ingest_targets("quality"),
+        battery=[f for f in validation_targets() if f.startswith("results/validation/battery/")],
+        torque_converter=[f for f in validation_targets() if f.startswith("results/validation/torque_converter/")],
+        transmission=[f for f in validation_targets() if f == "results/estimation/transmission.json"],
+        figures=ingest_targets("figure") + [f for f in validation_targets() if f.endswith(".png")],
+        code=library_modules("report", "report_sections", "io"),
     output:
         "reports/report.html",
     params:
