@@ -163,3 +163,17 @@ def test_rebuild_is_byte_identical(built):
         data, mtime = before[f]
         assert f.stat().st_mtime_ns != mtime, f"{f.name} was not rebuilt"
         assert f.read_bytes() == data, f"{f.relative_to(built)} differs after a rebuild"
+
+
+def test_exploration_notebook_runs_top_to_bottom(built):
+    """reports/explore.ipynb runs against the built results (nbclient), so it cannot rot."""
+    import nbformat
+    from nbclient import NotebookClient
+
+    nb = nbformat.read(ROOT / "reports" / "explore.ipynb", as_version=4)
+    NotebookClient(nb, timeout=300, kernel_name="python3", resources={"metadata": {"path": str(built)}}).execute()
+    outputs = "".join(o.get("text", "") + str(o.get("data", {}).get("text/plain", ""))
+                      for c in nb.cells if c.cell_type == "code" for o in c.get("outputs", []))
+    assert "results/ exists: True" in outputs
+    assert "boomer__boomer_ramp__qss" in outputs  # the summaries table has the duty runs
+    assert not any(o.get("output_type") == "error" for c in nb.cells for o in c.get("outputs", []))
