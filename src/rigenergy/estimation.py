@@ -110,6 +110,26 @@ class TransmissionData:
         return int(np.sum(self.lengths - 1))
 
 
+def runs(mask: np.ndarray, min_length: int, breaks: np.ndarray | None = None, lo: int = 0, hi: int | None = None):
+    """(starts, lengths) of the runs of True in ``mask[lo:hi]`` at least ``min_length`` long; a run
+    also ends before an index where ``breaks`` is True."""
+    hi = len(mask) if hi is None else hi
+    starts, lengths = [], []
+    i = lo
+    while i < hi:
+        if mask[i]:
+            j = i + 1
+            while j < hi and mask[j] and not (breaks is not None and breaks[j]):
+                j += 1
+            if j - i >= min_length:
+                starts.append(i)
+                lengths.append(j - i)
+            i = j
+        else:
+            i += 1
+    return np.asarray(starts, dtype=np.int64), np.asarray(lengths, dtype=np.int64)
+
+
 def transmission_data(table, vehicle: Vehicle, log_id: str = "", min_samples: int = 5) -> TransmissionData:
     """Open-clutch intervals from a cleaned log table (uniform grid, ``segment`` column optional)."""
     t = table["time_s"].to_numpy(float)
@@ -121,25 +141,12 @@ def transmission_data(table, vehicle: Vehicle, log_id: str = "", min_samples: in
     seg = table["segment"].to_numpy() if "segment" in table else np.zeros(len(t), dtype=int)
     brk = np.ones(len(t), dtype=bool)  # a new interval starts where the previous sample is not usable
     brk[1:] = ~open_[:-1] | (seg[1:] != seg[:-1]) | (np.diff(t) > 1.5 * dt)
-    starts, lengths = [], []
-    i = 0
-    n = len(t)
-    while i < n:
-        if open_[i]:
-            j = i + 1
-            while j < n and open_[j] and not brk[j]:
-                j += 1
-            if j - i >= min_samples:
-                starts.append(i)
-                lengths.append(j - i)
-            i = j
-        else:
-            i += 1
+    starts, lengths = runs(open_, min_samples, brk)
     ratio = float(topology(vehicle).ratio)
     return TransmissionData(log_id, t, table["motor_torque_Nm"].to_numpy(float),
                             table["wheel_speed_rpm"].to_numpy(float) * RPM * ratio,
                             table["motor_speed_rpm"].to_numpy(float) * RPM,
-                            np.asarray(starts, dtype=np.int64), np.asarray(lengths, dtype=np.int64), dt)
+                            starts, lengths, dt)
 
 
 @numba.njit(parallel=True, cache=True)

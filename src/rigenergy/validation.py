@@ -138,27 +138,14 @@ def _tc_forward(torque, grade, w0, v0, starts, lengths, dt, n_sub, p, phi, psi, 
 def validate_torque_converter(table, vehicle: Vehicle, transmission: dict, log_id: str = "",
                               min_samples: int = 10, substeps: int = 20) -> tuple[pd.DataFrame, dict]:
     """Forward simulation of pump and turbine speed on the open, driving intervals."""
-    from .estimation import transmission_data
+    from .estimation import runs, transmission_data
 
     d = transmission_data(table, vehicle, log_id, min_samples)
     torque = d.torque_Nm
     driving = torque > 0
-    starts, lengths = [], []
-    for s0, n in zip(d.starts, d.lengths):
-        k = s0
-        while k < s0 + n:  # split each open interval into its driving runs
-            if driving[k]:
-                e = k
-                while e < s0 + n and driving[e]:
-                    e += 1
-                if e - k >= min_samples:
-                    starts.append(k)
-                    lengths.append(e - k)
-                k = e
-            else:
-                k += 1
-    starts = np.asarray(starts, dtype=np.int64)
-    lengths = np.asarray(lengths, dtype=np.int64)
+    parts = [runs(driving, min_samples, lo=int(s0), hi=int(s0 + n)) for s0, n in zip(d.starts, d.lengths)]
+    starts = np.concatenate([p[0] for p in parts]) if parts else np.zeros(0, dtype=np.int64)
+    lengths = np.concatenate([p[1] for p in parts]) if parts else np.zeros(0, dtype=np.int64)
     topo = topology(vehicle)
     (_, g1), (_, g2) = topo.branches[0].stages
     tc = vehicle.driveline.torque_converter
