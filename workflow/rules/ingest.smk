@@ -1,0 +1,73 @@
+# Stage 0: ingest the raw test logs listed in <raw_dir>/manifest.yaml (docs/ingest.md).
+#
+# One job checks every log FIRST and writes nothing if any is bad, so a single rule makes all the
+# outputs. The log ids come from the manifest, read (and checked) while the DAG is built; with no
+# manifest there are no logs and `snakemake ingest` has nothing to do.
+
+from rigenergy.ingest import IngestError, manifest_path, read_manifest
+
+INGEST = config["ingest"]
+#: The cleaning settings (rigenergy.ingest.IngestSettings), passed as params so that an edit reruns.
+INGEST_SETTINGS = {k: v for k, v in INGEST.items() if k not in ("raw_dir", "vehicles_dir")}
+INGEST_OUT = "results/logs"
+INGEST_FIGURES = "results/figures"
+
+
+def _ingest_logs():
+    """The manifest's logs (checked: files exist, vehicles load); [] without a manifest."""
+    if not manifest_path(INGEST["raw_dir"]).is_file():
+        return []
+    try:
+        return read_manifest(INGEST["raw_dir"], INGEST["vehicles_dir"])
+    except IngestError as exc:
+        raise WorkflowError(f"ingest: {exc}")
+
+
+INGEST_LOGS = _ingest_logs()
+INGEST_IDS = [e.id for e in INGEST_LOGS]
+
+
+def ingest_targets(kind=None):
+    """The ingest outputs of every log ('table', 'quality', 'figure'; default all three)."""
+    files = {
+        "table": [f"{INGEST_OUT}/{i}.parquet" for i in INGEST_IDS],
+        "quality": [f"{INGEST_OUT}/{i}.quality.json" for i in INGEST_IDS],
+        "figure": [f"{INGEST_FIGURES}/{i}_quality.png" for i in INGEST_IDS],
+    }
+    return files[kind] if kind else [f for k in ("table", "quality", "figure") for f in files[k]]
+
+
+if INGEST_IDS:
+
+    rule ingest:
+        """Every log of the manifest: the cleaned table on a uniform grid, its quality record
+        and its data-quality figure (nothing is written if any log is bad)."""
+        input:
+            manifest=str(manifest_path(INGEST["raw_dir"])),
+            logs=[str(e.file) for e in INGEST_LOGS],
+            vehicles=sorted({str(e.vehicle_path) for e in INGEST_LOGS}),
+            code=library_modules("ingest", "io", "figures"),
+        output:
+            tables=ingest_targets("table"),
+            quality=ingest_targets("quality"),
+            figures=ingest_targets("figure"),
+        params:
+            raw_dir=INGEST["raw_dir"],
+            vehicles_dir=INGEST["vehicles_dir"],
+            settings=INGEST_SETTINGS,
+            out_dir=INGEST_OUT,
+            figures_dir=INGEST_FIGURES,
+        log:
+            "results/logs/ingest.log",
+        benchmark:
+            "results/benchmarks/ingest.tsv"
+        script:
+            "../scripts/ingest.py"
+
+else:
+
+    localrules:
+        ingest,
+
+    rule ingest:
+        """No manifest in the raw directory (config ingest.raw_dir): nothing to ingest."""
