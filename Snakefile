@@ -21,11 +21,22 @@ report: "workflow/report/workflow.rst"
 
 
 include: "workflow/rules/common.smk"
+# before rule all: it reads data/raw/manifest.yaml and defines ingest_targets()
+include: "workflow/rules/ingest.smk"
+# names the effects the model misses in the cleaned logs; defines discrepancy_targets()
+include: "workflow/rules/discrepancy.smk"
+# uses the manifest's logs; defines validation_targets()
+include: "workflow/rules/validation.smk"
+# design studies (scaling, sensitivity, sizing, configurations, gear); defines design_targets()
+include: "workflow/rules/design.smk"
+# speed-trajectory optimisation by dynamic programming (cases of config ddp); defines ddp_targets()
+include: "workflow/rules/ddp.smk"
 
 
 localrules:
     all,
     report,
+    sweep,
     energy_breakdown,
     html_report,
 
@@ -38,6 +49,11 @@ rule all:
         simulate_targets("parquet"),
         "results/figures/energy_breakdown.png",
         "reports/report.html",
+        ingest_targets(),
+        validation_targets(),
+        design_targets(),
+        ddp_targets(),
+        discrepancy_targets(),
 
 
 rule report:
@@ -48,3 +64,4 @@ rule report:
 
 include: "workflow/rules/simulate.smk"
 include: "workflow/rules/report.smk"
+include: "workflow/rules/sweep.smk"

@@ -52,6 +52,39 @@ def _cmd_estimate_transmission(args) -> int:
     return 0
 
 
+def _cmd_ddp(args) -> int:
+    from pathlib import Path
+
+    from .ddp import DDPOptions, optimise_files, write_outputs
+    from .io import to_json
+
+    opts = {"max_trip_time_s": args.max_trip_time_s, "alpha_v": args.alpha_v, "alpha_a": args.alpha_a,
+            "v_opt_kmh": args.v_opt_kmh, "ds_m": args.ds_m, "n_speeds": args.n_speeds}
+    result = optimise_files(args.vehicle, args.route, DDPOptions(**opts))
+    out = Path(args.out)
+    write_outputs(result, out / "trajectory.csv", out / "summary.json")
+    sys.stdout.write(to_json(result.summary))
+    return 0
+
+
+def _cmd_discrepancy(args) -> int:
+    from .discrepancy import Settings, run_raw
+    from .io import to_json
+
+    settings = Settings()
+    if args.config:
+        import yaml
+        from pathlib import Path
+
+        cfg = yaml.safe_load(Path(args.config).read_text(encoding="utf-8")) or {}
+        settings = Settings.from_dict(cfg.get("discrepancy"))
+    f = run_raw(args.raw, args.out, args.vehicles, settings, transmission_path=args.transmission)
+    sys.stdout.write(to_json({"verdict": f["verdict"], "effects": [{k: e[k] for k in ("id", "value", "uncertainty")}
+                                                                 for e in f["effects"]],
+                              "logs": {i: lf["verdict"] for i, lf in f["logs"].items()}, "out": args.out}))
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="rigenergy", description="Energy study of battery-electric drill rigs.")
     sub = p.add_subparsers(dest="command", required=True)
@@ -82,6 +115,39 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--config", default="config/config.yaml", help="study config (its ingest and estimation blocks)")
     e.add_argument("--vehicles", default="config/vehicles", help="directory of vehicle files")
     e.set_defaults(func=_cmd_estimate_transmission)
+    d = sub.add_parser(
+        "ddp", help="optimise the speed over a route by deterministic dynamic programming (docs/ddp.md)",
+        description="Optimise the speed profile of a vehicle over a route (distance-staged deterministic dynamic "
+                    "programming, thesis 3.10) and write OUT/trajectory.csv and OUT/summary.json; the summary is "
+                    "also printed. Cost: battery energy [J] + A * int 1/(3.6 v) dt + B * int (v - v_opt)^2 dt "
+                    "(v in m/s, t in s); with --max-trip-time-s, a Lagrange multiplier on the trip time is found "
+                    "by bisection. Start and end at standstill.")
+    d.add_argument("--vehicle", required=True, metavar="FILE", help="vehicle parameter file (config/vehicles/*.yaml)")
+    d.add_argument("--route", required=True, metavar="FILE",
+                   help="route: YAML with a `route` list (length_m, grade_pct, max_speed_kmh) or CSV with columns "
+                        "distance_m, grade_pct[, max_speed_kmh], each row a section ending at distance_m")
+    d.add_argument("--max-trip-time-s", type=float, metavar="T",
+                   help="longest allowed trip time in s (default: none, no time limit)")
+    d.add_argument("--alpha-v", type=float, default=0.0, metavar="A",
+                   help="weight of the slow-driving penalty int 1/(3.6 v) dt, in J m/s^2 (default 0)")
+    d.add_argument("--alpha-a", type=float, default=0.0, metavar="B",
+                   help="weight of the speed-deviation penalty int (v - v_opt)^2 dt, in J s/m^2 (default 0)")
+    d.add_argument("--v-opt-kmh", type=float, metavar="V",
+                   help="v_opt of the deviation penalty in km/h (required when --alpha-a > 0)")
+    d.add_argument("--ds-m", type=float, default=2.0, metavar="D", help="distance step of the stages in m (default 2)")
+    d.add_argument("--n-speeds", type=int, default=200, metavar="N",
+                   help="points of the speed grid from 0 to the highest allowed speed (default 200)")
+    d.add_argument("--out", required=True, metavar="DIR", help="output directory for trajectory.csv and summary.json")
+    d.set_defaults(func=_cmd_ddp)
+    q = sub.add_parser("discrepancy", help="name the effects the model misses in raw logs (docs/discrepancy.md)",
+                       description="Replay the logs of RAW/manifest.yaml through the model, name the missing effects "
+                                   "and write OUT/findings.json, OUT/model_patch.yaml and OUT/figures/.")
+    q.add_argument("--raw", required=True, help="raw-log directory holding manifest.yaml")
+    q.add_argument("--out", required=True, help="output directory")
+    q.add_argument("--vehicles", default="config/vehicles", help="directory of the vehicle files the manifest names")
+    q.add_argument("--transmission", help="transmission.json of the estimation stage (default: the vehicle file's values)")
+    q.add_argument("--config", help="study config whose `discrepancy` block sets the search (default: built-in)")
+    q.set_defaults(func=_cmd_discrepancy)
     m = sub.add_parser("make-logs", help="make test logs with the virtual test rig (synthetic data)")
     m.add_argument("--scenario", required=True, help="scenario name in the scenarios file")
     m.add_argument("--seed", required=True, type=int, help="seed of every random choice")

@@ -35,7 +35,7 @@ def design_targets():
 
 def _transmission_input(wildcards):
     """The estimated transmission when the config asks for it (one line: design.transmission_source)."""
-    if DESIGN["transmission_source"] == "estimation":
+    if DESIGN["transmission_source"] == "estimation" and FIT_LOGS:  # no logs: the config's values
         return {"transmission": "results/estimation/transmission.json"}
     return {}
 

@@ -27,7 +27,8 @@ rule html_report:
         battery=[f for f in validation_targets() if f.startswith("results/validation/battery/")],
         torque_converter=[f for f in validation_targets() if f.startswith("results/validation/torque_converter/")],
         transmission=[f for f in validation_targets() if f == "results/estimation/transmission.json"],
-        figures=ingest_targets("figure") + [f for f in validation_targets() if f.endswith(".png")],
+        design=[f for f in design_targets() if f.endswith(".json")],
+        figures=ingest_targets("figure") + [f for f in validation_targets() + design_targets() if f.endswith(".png")],
         code=library_modules("report", "report_sections", "io"),
     output:
         "reports/report.html",

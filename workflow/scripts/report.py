@@ -7,18 +7,20 @@ from pathlib import Path
 
 from rigenergy.io import write_text
 from rigenergy.report import build_report
-from rigenergy.report_sections import stage_sections
+from rigenergy.report_sections import DESIGN_FILES, design_sections, figure_key, stage_sections
 
 sm = snakemake  # noqa: F821 (injected by Snakemake)
 logging.basicConfig(filename=sm.log[0], filemode="w", level=logging.INFO, format="%(levelname)s %(message)s")
 sys.stderr = open(sm.log[0], "a")
 
 summaries = {Path(p).stem: json.loads(Path(p).read_text(encoding="utf-8")) for p in sm.input.summaries}
-figures = {"energy_breakdown": sm.input.energy_breakdown, **{Path(p).stem: p for p in sm.input.figures}}
+figures = {"energy_breakdown": sm.input.energy_breakdown, **{figure_key(p): p for p in sm.input.figures}}
 transmission = sm.input.transmission[0] if sm.input.transmission else None
 before = stage_sections(sm.input.quality, sm.input.battery, transmission,
                         transmission and str(Path(transmission).with_name("timings.json")), sm.input.torque_converter)
-# stage_times=None: wall-clock times would make the report differ on every rerun
-html = build_report(summaries, figures, sm.params.config, stage_times=None, stages_before=before)
+design = design_sections(*[next((p for p in sm.input.design if p.endswith(n)), None) for n in DESIGN_FILES],
+                         figures=sm.input.figures)
+html = build_report(summaries, figures, sm.params.config, stage_times=None, stages_before=before + design[:1],
+                    stages_after=design[1:])
 write_text(sm.output[0], html)
 logging.info("wrote %s (%d runs, %d figures)", sm.output[0], len(summaries), len(figures))
