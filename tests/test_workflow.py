@@ -154,15 +154,26 @@ def test_params_edit_reruns_only_the_report(built, tmp_path):
 
 # ----------------------------------------------------------------------------- 3. byte-stable
 
+TIMING = re.compile(rb'<span class="timing">[^<]*</span>')
+
+
+def _comparable(path: Path) -> bytes:
+    """File bytes; in the report the stage times (the one part that changes per run) are blanked."""
+    data = path.read_bytes()
+    return TIMING.sub(b'<span class="timing"></span>', data) if path.suffix == ".html" else data
+
+
 def test_rebuild_is_byte_identical(built):
-    files = [built / "reports" / "report.html", built / "results" / "figures" / "energy_breakdown.png",
-             *sorted((built / "results" / "simulate").glob("*.json"))]
-    before = {f: (f.read_bytes(), f.stat().st_mtime_ns) for f in files}
+    files = [built / "reports" / "report.html",
+             *sorted(p for p in (built / "results").rglob("*") if p.is_file() and p.suffix in (".json", ".png", ".csv", ".parquet")
+                     and "benchmarks" not in p.parts and p.name != "timings.json")]
+    assert len(files) > 20
+    before = {f: (_comparable(f), f.stat().st_mtime_ns) for f in files}
     run_snakemake(built, "--cores", "2", "--forceall", "report")
     for f in files:
         data, mtime = before[f]
         assert f.stat().st_mtime_ns != mtime, f"{f.name} was not rebuilt"
-        assert f.read_bytes() == data, f"{f.relative_to(built)} differs after a rebuild"
+        assert _comparable(f) == data, f"{f.relative_to(built)} differs after a rebuild"
 
 
 def test_exploration_notebook_runs_top_to_bottom(built):

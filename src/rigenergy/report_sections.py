@@ -51,7 +51,10 @@ def data_section(quality_files: dict) -> dict | None:
                      fmt(tot["outlier_grid_points"], 0)])
         figures.append((f"{lid}_quality", f"Data quality of log {lid}: signals over time with gaps, "
                                           f"interpolated and flagged samples marked."))
-    lead = (f"{len(rows)} logs, {total_s / 3600:.2f} h in all, were read, checked and put on a uniform grid; "
+    dates = sorted(line.split("start_time:", 1)[1].strip()[:10] for path in quality_files.values()
+                   for line in _load(path).get("metadata_lines", []) if "start_time:" in line)
+    when = f" recorded {dates[0]}" + (f" to {dates[-1]}" if dates[-1] != dates[0] else "") if dates else ""
+    lead = (f"{len(rows)} logs{when}, {total_s / 3600:.2f} h in all, were read, checked and put on a uniform grid; "
             "every dropped, interpolated or flagged value is counted below. The shipped logs are synthetic, "
             "from the documented virtual test rig (data/raw/README.md).")
     return {"anchor": "data", "heading": "Test logs and their quality", "lead": lead, "paragraphs": [],
@@ -324,3 +327,17 @@ def design_sections(boomer=None, local=None, global_=None, motors=None, battery=
                                                     ("pareto", "NSGA-II Pareto front: energy vs required peak motor torque."))
                                 if n in fig]})
     return out
+
+
+def stage_times(benchmark_dir="results/benchmarks") -> dict:
+    """Wall-clock seconds per job from Snakemake's benchmark files (``benchmark:`` of each rule),
+    as found when the report is built; the jobs of one rule are summed under the rule's name."""
+    import csv
+
+    times: dict[str, float] = {}
+    for p in sorted(Path(benchmark_dir).glob("*.tsv")):
+        with p.open(encoding="utf-8") as fh:
+            rows = list(csv.DictReader(fh, delimiter="\t"))
+        if rows and rows[-1].get("s"):
+            times[p.stem] = float(rows[-1]["s"])
+    return times

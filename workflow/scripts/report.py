@@ -7,7 +7,7 @@ from pathlib import Path
 
 from rigenergy.io import write_text
 from rigenergy.report import build_report
-from rigenergy.report_sections import DESIGN_FILES, design_sections, figure_key, stage_sections
+from rigenergy.report_sections import DESIGN_FILES, design_sections, figure_key, stage_sections, stage_times
 
 sm = snakemake  # noqa: F821 (injected by Snakemake)
 logging.basicConfig(filename=sm.log[0], filemode="w", level=logging.INFO, format="%(levelname)s %(message)s")
@@ -20,7 +20,9 @@ before = stage_sections(sm.input.quality, sm.input.battery, transmission,
                         transmission and str(Path(transmission).with_name("timings.json")), sm.input.torque_converter)
 design = design_sections(*[next((p for p in sm.input.design if p.endswith(n)), None) for n in DESIGN_FILES],
                          figures=sm.input.figures)
-html = build_report(summaries, figures, sm.params.config, stage_times=None, stages_before=before + design[:1],
+# stage times (Snakemake's benchmark files) are the one part of the report that changes from run to
+# run; they sit in <span class="timing"> so that comparisons can leave them out
+html = build_report(summaries, figures, sm.params.config, stage_times=stage_times(), stages_before=before + design[:1],
                     stages_after=design[1:])
 write_text(sm.output[0], html)
 logging.info("wrote %s (%d runs, %d figures)", sm.output[0], len(summaries), len(figures))
