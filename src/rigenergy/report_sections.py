@@ -335,9 +335,49 @@ def stage_times(benchmark_dir="results/benchmarks") -> dict:
     import csv
 
     times: dict[str, float] = {}
-    for p in sorted(Path(benchmark_dir).glob("*.tsv")):
+    base = Path(benchmark_dir)
+    for p in sorted(base.rglob("*.tsv")):
         with p.open(encoding="utf-8") as fh:
             rows = list(csv.DictReader(fh, delimiter="\t"))
         if rows and rows[-1].get("s"):
-            times[p.stem] = float(rows[-1]["s"])
+            times[str(p.relative_to(base).with_suffix(""))] = float(rows[-1]["s"])
     return times
+
+
+SIGNAL_LABELS = {"voltage": "battery voltage (V)", "soc": "SOC (%-points)", "current": "battery current (A)",
+                 "torque": "motor torque (N m)", "motor_speed": "motor speed, clutch open (rad/s)"}
+
+
+def discrepancy_section(findings_file, truth_note: str = "") -> dict | None:
+    """What the model misses (results/discrepancy/findings.json), per log and overall."""
+    f = _maybe(findings_file)
+    if not f:
+        return None
+    eff_rows = [[f"<code>{escape(e['id'])}</code>", f"{e['value']:.4g} ± {e['uncertainty']:.2g} {escape(e['unit'])}",
+                 fmt(e["heldout_gain"], 1), ", ".join(escape(s) for s in e["gain_by_signal"]),
+                 ", ".join(escape(a) for a in e["ambiguous_with"]) or "none", "yes" if e["partial"] else "no"]
+                for e in f["effects"]]
+    sig_rows = []
+    for lid, log in f["logs"].items():
+        for s, v in log["signals"].items():
+            sig_rows.append([f"<code>{escape(lid)}</code>", escape(SIGNAL_LABELS.get(s, s)), fmt(v.get("rms_before"), 3),
+                             fmt(v.get("rms_after"), 3), fmt(v.get("noise_rms"), 3), escape(log["verdict"])])
+    names = ", ".join(f"{e['id']} ({e['value']:.3g} {e['unit']})" for e in f["effects"]) or "no missing effect"
+    verdict = {"explained": "explained", "no_missing_effect": "no missing effect",
+               "unexplained_residual": "an unexplained residual remains"}.get(f["verdict"], f["verdict"])
+    lead = (f"Verdict: {verdict}. The model misses {names}; with them added the residual gap above the noise shrinks by "
+            f"{f['gap_shrink_pct']:.0f} %. The thesis guessed at battery ageing for its faster-falling voltage and drifting "
+            "SOC (4.1.2) but could not test the guess; here each named effect beat “no missing effect” on held-out time "
+            "blocks by a margin calibrated on effect-free logs.")
+    first = next(iter(f["logs"].values()))
+    paras = [escape(first.get("summary", ""))] + ([escape(truth_note)] if truth_note else [])
+    return {"anchor": "discrepancy", "heading": "Discrepancy: what the model misses", "lead": lead, "paragraphs": paras,
+            "figures": [("discrepancy_residuals", "Residuals before and after the named effects."),
+                        ("discrepancy_waterfall", "RMS gap per signal after each added effect.")],
+            "tables": [{"caption": "Named effects in order (results/discrepancy/findings.json, model patch "
+                                   "results/discrepancy/model_patch.yaml)",
+                        "header": ["Effect", "Fitted value", "Held-out gain (noise variances)", "Evidence in",
+                                   "Ambiguous with", "Partial"], "rows": eff_rows},
+                       {"caption": "RMS residual per log and signal before and after, against the noise level estimated "
+                                   "from the data", "header": ["Log", "Signal", "RMS before", "RMS after", "Noise RMS",
+                                                               "Verdict"], "rows": sig_rows}]}

@@ -22,9 +22,20 @@ def simulate(vehicle: Vehicle, cycle: Cycle, mode: str = "qss", **options):
     raise ValueError(f"unknown mode {mode!r}; expected one of {MODES}")
 
 
-def simulate_files(vehicle_path: str | Path, cycle_path: str | Path, mode: str = "qss"):
-    """Load, simulate, summarise: returns (summary dict, time-series DataFrame)."""
+def simulate_files(vehicle_path: str | Path, cycle_path: str | Path, mode: str = "qss", patch=None):
+    """Load, simulate, summarise: returns (summary dict, time-series DataFrame).
+
+    ``patch``: a model patch of the discrepancy stage (results/discrepancy/model_patch.yaml) whose
+    named effects are added to the vehicle; the summary then records it under ``model_patch``.
+    """
     vehicle = load_vehicle(vehicle_path)
+    if patch:
+        from .discrepancy import apply_patch
+
+        vehicle = apply_patch(vehicle, patch)
     cycle = load_cycle(cycle_path)
     result = simulate(vehicle, cycle, mode)
-    return summarise(result), time_series_frame(result)
+    summary = summarise(result)
+    if patch:
+        summary["model_patch"] = str(patch)
+    return summary, time_series_frame(result)

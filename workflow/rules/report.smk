@@ -28,7 +28,9 @@ rule html_report:
         torque_converter=[f for f in validation_targets() if f.startswith("results/validation/torque_converter/")],
         transmission=[f for f in validation_targets() if f == "results/estimation/transmission.json"],
         design=[f for f in design_targets() if f.endswith(".json")],
-        figures=ingest_targets("figure") + [f for f in validation_targets() + design_targets() if f.endswith(".png")],
+        discrepancy=[f for f in discrepancy_targets() if f.endswith("findings.json")],
+        figures=ingest_targets("figure")
+        + [f for f in validation_targets() + design_targets() + discrepancy_targets() if f.endswith(".png")],
         code=library_modules("report", "report_sections", "io"),
     output:
         "reports/report.html",

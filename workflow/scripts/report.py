@@ -7,7 +7,8 @@ from pathlib import Path
 
 from rigenergy.io import write_text
 from rigenergy.report import build_report
-from rigenergy.report_sections import DESIGN_FILES, design_sections, figure_key, stage_sections, stage_times
+from rigenergy.report_sections import (DESIGN_FILES, design_sections, discrepancy_section, figure_key,
+                                       stage_sections, stage_times)
 
 sm = snakemake  # noqa: F821 (injected by Snakemake)
 logging.basicConfig(filename=sm.log[0], filemode="w", level=logging.INFO, format="%(levelname)s %(message)s")
@@ -22,6 +23,7 @@ design = design_sections(*[next((p for p in sm.input.design if p.endswith(n)), N
                          figures=sm.input.figures)
 # stage times (Snakemake's benchmark files) are the one part of the report that changes from run to
 # run; they sit in <span class="timing"> so that comparisons can leave them out
+before += [discrepancy_section(sm.input.discrepancy[0])] if sm.input.discrepancy else []
 html = build_report(summaries, figures, sm.params.config, stage_times=stage_times(), stages_before=before + design[:1],
                     stages_after=design[1:])
 write_text(sm.output[0], html)
