@@ -368,7 +368,7 @@ def discrepancy_section(findings_file, truth_note: str = "") -> dict | None:
     lead = (f"Verdict: {verdict}. The model misses {names}; with them added the residual gap above the noise shrinks by "
             f"{f['gap_shrink_pct']:.0f} %. The thesis guessed at battery ageing for its faster-falling voltage and drifting "
             "SOC (4.1.2) but could not test the guess; here each named effect beat “no missing effect” on held-out time "
-            "blocks by a margin calibrated on effect-free logs.")
+            "blocks by more than the configured margin (docs/discrepancy.md says how it was set from effect-free rig logs).")
     first = next(iter(f["logs"].values()))
     paras = [escape(first.get("summary", ""))] + ([escape(truth_note)] if truth_note else [])
     return {"anchor": "discrepancy", "heading": "Discrepancy: what the model misses", "lead": lead, "paragraphs": paras,
