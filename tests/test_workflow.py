@@ -98,7 +98,7 @@ def test_report_embeds_figure_and_duty_numbers(built):
     assert embedded, "no embedded PNG in the report"
     png = (built / "results" / "figures" / "energy_breakdown.png").read_bytes()
     assert png.startswith(b"\x89PNG")
-    assert base64.b64decode(embedded[0]) == png
+    assert png in {base64.b64decode(e) for e in embedded}
     assert not re.search(r'(?:src|href)="(?:https?:)?//', html), "the report references a network resource"
 
     # the key numbers of the duty cycle are the ones in the JSON summaries
@@ -108,7 +108,8 @@ def test_report_embeds_figure_and_duty_numbers(built):
         energy = summary["battery_energy_kWh"]
         assert energy > 0
         assert f"{energy:.3f}\u00a0kWh" in html, f"{mode} battery energy {energy:.3f} kWh not in the ledger table"
-        assert f"{energy:.2f}" in html.split('class="lead"', 1)[1].split("</p>", 1)[0], \
+        duty = html.split('<section id="duty">', 1)[1]
+        assert f"{energy:.2f}" in duty.split('class="lead"', 1)[1].split("</p>", 1)[0], \
             f"{mode} battery energy {energy:.2f} not in the leading sentence"
         km = summary["distance_m"] / 1000.0
         assert f"{energy / km:.2f}" in html
