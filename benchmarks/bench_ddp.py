@@ -1,0 +1,80 @@
+"""Speed optimisation by dynamic programming (rigenergy.ddp) on a 1.9 km route at 2 m steps
+(950 stages) with 400 speed points, in both backends (numpy, compiled numba kernel):
+
+- one DP sweep (the backward recursion over all stages and the forward pass): target < 0.2 s;
+- a full bisection on the trip time (cost tables, the multiplier search until the time limit is
+  met; the limit is set to 90 % of the unconstrained trip time so that it binds): target < 5 s;
+- the 2-DOF problem (speed and gear) with 3 gears, the same bisection: target < 10 s.
+
+Seconds are medians of repeated runs; ns per transition divides by the transitions evaluated
+(stages x gears x 400^2 per sweep; the 2-DOF state space has (400 x 3)^2 pairs per stage, which
+the separable recursion never enumerates). The complete ``optimise`` (two SOC passes, outputs,
+constant-speed comparison) is shown too.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from _common import ROOT, median_time, report, save
+
+#: 1.9 km: climbs, descents and flats with speed limits (m, %, km/h)
+SECTIONS = [(300, 14, 8), (200, 0, 10), (250, -10, 8), (150, 5, 10), (300, -14, 8), (200, 0, 10), (300, 8, 10),
+            (200, -5, 10)]
+GEARS = (5.0, 3.5, 2.2)
+
+
+def main() -> list[dict]:
+    from rigenergy.ddp import DDPOptions, Problem, optimise, route_from_sections
+    from rigenergy.params import load_vehicle
+
+    route = route_from_sections([{"length_m": a, "grade_pct": b, "max_speed_kmh": c} for a, b, c in SECTIONS],
+                                "bench_1900m")
+    boomer = load_vehicle(ROOT / "config/vehicles/boomer.yaml")
+    test_vehicle = load_vehicle(ROOT / "config/vehicles/test_vehicle.yaml")
+    rows = []
+    for backend in ("numba", "numpy"):
+        base = dict(ds_m=2.0, n_speeds=400, auxiliaries=False, soc_passes=1, backend=backend)
+        p = Problem(boomer, route, DDPOptions(**base))
+        p.build(np.full(p.stages.n, 95.0))
+        free = p.solve(0.0)  # also compiles the kernel
+        n_tr = p.stages.n * 400 ** 2
+        t = median_time(lambda: p.solve(0.0), 7)
+        rows.append(report(f"ddp sweep, 950 stages x 400^2 [{backend}]", t, 0.2, stages=p.stages.n,
+                           ns_per_transition=round(t / n_tr * 1e9, 3)))
+
+        def limit(vehicle, **extra):
+            """90 % of the unconstrained trip time, so that the limit binds."""
+            q = Problem(vehicle, route, DDPOptions(**base, **extra))
+            q.build(np.full(q.stages.n, 95.0))
+            return 0.9 * q.solve(0.0).trip_time_s
+
+        def bisection(vehicle, t_max, **extra):
+            q = Problem(vehicle, route, DDPOptions(max_trip_time_s=t_max, **base, **extra))
+            q.build(np.full(q.stages.n, 95.0))
+            sol, n = q.solve_time_limited(t_max)
+            assert sol.lam > 0 and sol.trip_time_s <= t_max
+            return q, sol, n
+
+        t_max = 0.9 * free.trip_time_s
+        q, sol, n = bisection(boomer, t_max)
+        t = median_time(lambda: bisection(boomer, t_max), 3, warmup=0)
+        rows.append(report(f"ddp bisection on trip time, 1-DOF [{backend}]", t, 5.0, sweeps=n,
+                           lambda_W=round(sol.lam, 1), build_s=round(q.build_s, 3),
+                           ns_per_transition=round(t / (n * n_tr) * 1e9, 3)))
+        gears = dict(gear_ratios=GEARS, shift_penalty_J=5000.0)
+        t_gear = limit(test_vehicle, **gears)
+        q, sol, n = bisection(test_vehicle, t_gear, **gears)
+        t = median_time(lambda: bisection(test_vehicle, t_gear, **gears), 3 if backend == "numba" else 1, warmup=0)
+        rows.append(report(f"ddp 2-DOF (3 gears) bisection [{backend}]", t, 10.0, sweeps=n, shifts=sol.shifts,
+                           lambda_W=round(sol.lam, 1), build_s=round(q.build_s, 3),
+                           ns_per_transition=round(t / (n * len(GEARS) * n_tr) * 1e9, 3)))
+        if backend == "numba":
+            o = DDPOptions(ds_m=2.0, n_speeds=400, max_trip_time_s=t_max, auxiliaries=False)
+            t = median_time(lambda: optimise(boomer, route, o, curves=False), 3, warmup=0)
+            rows.append(report(f"ddp optimise() complete, 1-DOF, 2 SOC passes [{backend}]", t, 5.0))
+    return rows
+
+
+if __name__ == "__main__":
+    save(main(), "bench_ddp")
