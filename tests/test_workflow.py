@@ -158,10 +158,25 @@ def test_params_edit_reruns_only_the_report(built, tmp_path):
 TIMING = re.compile(rb'<span class="timing">[^<]*</span>')
 
 
+WALL_TIME_KEYS = {"runtime_s", "wall_time_s", "seconds"}
+
+
+def _drop_wall_times(obj):
+    if isinstance(obj, dict):
+        return {k: _drop_wall_times(v) for k, v in obj.items() if k not in WALL_TIME_KEYS}
+    if isinstance(obj, list):
+        return [_drop_wall_times(v) for v in obj]
+    return obj
+
+
 def _comparable(path: Path) -> bytes:
-    """File bytes; in the report the stage times (the one part that changes per run) are blanked."""
+    """File bytes; wall-clock times (the report's stage times, runtime keys of summaries) blanked."""
     data = path.read_bytes()
-    return TIMING.sub(b'<span class="timing"></span>', data) if path.suffix == ".html" else data
+    if path.suffix == ".html":
+        return TIMING.sub(b'<span class="timing"></span>', data)
+    if path.suffix == ".json":
+        return json.dumps(_drop_wall_times(json.loads(data)), sort_keys=True).encode()
+    return data
 
 
 def test_rebuild_is_byte_identical(built):

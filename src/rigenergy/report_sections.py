@@ -381,3 +381,43 @@ def discrepancy_section(findings_file, truth_note: str = "") -> dict | None:
                        {"caption": "RMS residual per log and signal before and after, against the noise level estimated "
                                    "from the data", "header": ["Log", "Signal", "RMS before", "RMS after", "Noise RMS",
                                                                "Verdict"], "rows": sig_rows}]}
+
+
+def ddp_section(summary_files, figures=()) -> dict | None:
+    """Speed-trajectory optimisation (results/ddp/<case>/summary.json), every case in one table."""
+    cases = {Path(p).parent.name: _load(p) for p in summary_files}
+    if not cases:
+        return None
+    rows = []
+    for case, s in sorted(cases.items()):
+        cs = s.get("constant_speed") or {}
+        ref = s.get("route_reference_drive") or {}
+        rows.append([f"<code>{escape(case)}</code>", escape(s["vehicle"]), fmt(s["n_gears"], 0),
+                     fmt(s["energy_kWh"], 3, "kWh"), fmt(s["trip_time_s"], 0, "s"),
+                     f"{s['lambda_W']:.0f} W ({'binds' if s['time_limit_binds'] else 'does not bind'})",
+                     fmt(cs.get("saving_kWh", None) and 1000 * cs["saving_kWh"], 1, "Wh"), fmt(cs.get("saving_pct"), 2, "%"),
+                     fmt(ref.get("saving_pct"), 1, "%"), f"{s['soc_start_pct']:.1f} → {s['soc_end_pct']:.1f} %"])
+    first = cases.get("boomer") or next(iter(cases.values()))
+    cs = first.get("constant_speed") or {}
+    lead = (f"On {first['route']} the optimal speed trajectory of the boomer takes {first['energy_kWh']:.3f} kWh, "
+            f"{1000 * cs.get('saving_kWh', 0):.1f} Wh ({cs.get('saving_pct', 0):.2f} %) less than driving the same route "
+            "at constant speed in the same time: like the thesis (4.6), it drives faster downhill to regenerate more, "
+            "and the gain is small at mining speeds because air drag hardly matters.")
+    fig = {figure_key(p): p for p in figures}
+    figs = []
+    for case in sorted(cases):
+        for name, cap in (("speed", "speed and slope over distance"), ("limits", "power, torque and acceleration "
+                          "against their limits (thesis Figures 4.26-4.28)"), ("efficiency_map", "operating points on "
+                          "the efficiency map (4.31)"), ("comparison", "against constant speed in the same time")):
+            key = f"{case}/{name}"
+            if key in fig:
+                figs.append((key, f"Case {case}: {cap}."))
+    return {"anchor": "ddp", "heading": "Speed optimisation by dynamic programming", "lead": lead,
+            "paragraphs": ["Each case's objective, limits and grid are in config/config.yaml (ddp) and "
+                           "results/ddp/&lt;case&gt;/summary.json; docs/ddp.md compares the findings with the thesis "
+                           "case by case, including where they differ."],
+            "figures": figs,
+            "tables": [{"caption": "Cases (results/ddp/&lt;case&gt;/summary.json)",
+                        "header": ["Case", "Vehicle", "Gears", "Energy", "Trip time", "Time-limit multiplier",
+                                   "Saving vs constant speed", "… in %", "Saving vs the route's 5 km/h drive", "SOC"],
+                        "rows": rows}]}

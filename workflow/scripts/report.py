@@ -7,7 +7,7 @@ from pathlib import Path
 
 from rigenergy.io import write_text
 from rigenergy.report import build_report
-from rigenergy.report_sections import (DESIGN_FILES, design_sections, discrepancy_section, figure_key,
+from rigenergy.report_sections import (DESIGN_FILES, ddp_section, design_sections, discrepancy_section, figure_key,
                                        stage_sections, stage_times)
 
 sm = snakemake  # noqa: F821 (injected by Snakemake)
@@ -25,6 +25,6 @@ design = design_sections(*[next((p for p in sm.input.design if p.endswith(n)), N
 # run; they sit in <span class="timing"> so that comparisons can leave them out
 before += [discrepancy_section(sm.input.discrepancy[0])] if sm.input.discrepancy else []
 html = build_report(summaries, figures, sm.params.config, stage_times=stage_times(), stages_before=before + design[:1],
-                    stages_after=design[1:])
+                    stages_after=design[1:] + [ddp_section(sm.input.ddp, sm.input.figures)])
 write_text(sm.output[0], html)
 logging.info("wrote %s (%d runs, %d figures)", sm.output[0], len(summaries), len(figures))
