@@ -843,6 +843,21 @@ def transmission_overrides(path: str | Path | None) -> dict:
             "driveline.transmission.viscous_friction_Nms": est["viscous_friction_Nms_per_rad"]}
 
 
+def rounded(obj, digits: int = 10):
+    """``obj`` with every float rounded to ``digits`` significant digits (containers recursed)."""
+    if isinstance(obj, float):
+        if not np.isfinite(obj):
+            return obj
+        return 0.0 if abs(obj) < 1e-9 else float(f"{obj:.{digits}g}")  # round-off around zero is zero
+    if isinstance(obj, np.floating):
+        return rounded(float(obj), digits)
+    if isinstance(obj, dict):
+        return {k: rounded(v, digits) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [rounded(v, digits) for v in obj]
+    return obj
+
+
 def run_stage(logs: list[tuple], out_dir: str | Path, settings: Settings = Settings(),
               transmission_path: str | Path | None = None, figures_dir: str | Path | None = None) -> dict:
     """Analyse ``logs`` (id, table, vehicle), write findings.json, model_patch.yaml and figures."""
@@ -855,10 +870,13 @@ def run_stage(logs: list[tuple], out_dir: str | Path, settings: Settings = Setti
     logs = [(i, tab, with_values(v, over) if over else v) for i, tab, v in logs]
     findings = analyse(logs, settings)
     findings["transmission"] = {"source": str(transmission_path) if over else "vehicle file", "values": over}
+    # 10 significant digits: the last bits of the candidate fits vary with the machine's thread
+    # scheduling (measured: 1e-15 relative between runs); the written numbers do not
+    findings = rounded(findings, 10)
     findings["seconds"] = round(time.perf_counter() - t0, 3)
     out_dir = Path(out_dir)
     write_json(out_dir / "findings.json", findings)
-    patch = model_patch(findings, logs[0][2])
+    patch = rounded(model_patch(findings, logs[0][2]), 10)
     write_text(out_dir / "model_patch.yaml", "# Model patch of the discrepancy stage (docs/discrepancy.md)\n"
                + yaml.safe_dump(patch, sort_keys=True))
     if figures_dir is not None:

@@ -1,0 +1,6 @@
+# Defaults for every `snakemake` call in this repository (found automatically next to the
+# top-level Snakefile). An interrupted run leaves its unfinished outputs marked incomplete;
+# with rerun-incomplete the next plain `snakemake --cores 2 report` redoes them instead of
+# stopping, so a killed run resumes and ends with the same report.
+rerun-incomplete: true
+printshellcmds: true
