@@ -800,6 +800,17 @@ def _abs_ratio(a, b, mask=None) -> tuple[float | None, int]:
     return (ratio if math.isfinite(ratio) else None), n
 
 
+def _speed_unit_hint(f: float, reference_col: str, otherwise: str) -> tuple[str, str]:
+    """(hint, column) for a vehicle speed that is ``f`` times the speed from ``reference_col``."""
+    if _near(f, 1 / 3.6):
+        return "vehicle_speed_kmh looks like m/s (multiply by 3.6)", "vehicle_speed_kmh"
+    if _near(f, 1 / 1.609344):
+        return "vehicle_speed_kmh looks like mph (multiply by 1.609)", "vehicle_speed_kmh"
+    if _near(f, RPM_PER_RADPS):
+        return f"{reference_col} looks like rad/s (multiply by 60/(2 pi) = 9.549)", reference_col
+    return otherwise, "vehicle_speed_kmh"
+
+
 def _check_units(path: Path, cols: dict[str, np.ndarray], vehicle: Vehicle, tol: float) -> dict:
     """Errors with a hint for values implausible for their unit; the ratios go into the quality record."""
     from .driveline import topology
@@ -867,14 +878,8 @@ def _check_units(path: Path, cols: dict[str, np.ndarray], vehicle: Vehicle, tol:
         checks["vehicle_speed_kmh"] = {"reference": "wheel_speed_rpm x 2 pi wheel_radius_m x 60/1000",
                                        "ratio": f, "samples": n, "status": _status(f, tol)}
         if f is not None and abs(f - 1.0) > tol:
-            if _near(f, 1 / 3.6):
-                hint, col = "vehicle_speed_kmh looks like m/s (multiply by 3.6)", "vehicle_speed_kmh"
-            elif _near(f, 1 / 1.609344):
-                hint, col = "vehicle_speed_kmh looks like mph (multiply by 1.609)", "vehicle_speed_kmh"
-            elif _near(f, RPM_PER_RADPS):
-                hint, col = "wheel_speed_rpm looks like rad/s (multiply by 60/(2 pi) = 9.549)", "wheel_speed_rpm"
-            else:
-                hint, col = (f"check both units and the vehicle's wheel_radius_m ({r:g} m)", "vehicle_speed_kmh")
+            hint, col = _speed_unit_hint(f, "wheel_speed_rpm", f"check both units and the vehicle's wheel_radius_m "
+                                                                  f"({r:g} m)")
             raise IngestError(path, f"vehicle_speed_kmh is {f:.3g} x the speed from wheel_speed_rpm (wheel radius "
                                     f"{r:g} m); expected about 1", column=col, hint=hint)
         fm, nm = _abs_ratio(motor, wheel * ratio, locked)
@@ -892,15 +897,8 @@ def _check_units(path: Path, cols: dict[str, np.ndarray], vehicle: Vehicle, tol:
                                                     "x 60/1000, lockup engaged",
                                        "ratio": f, "samples": n, "status": _status(f, tol)}
         if f is not None and abs(f - 1.0) > tol:
-            if _near(f, 1 / 3.6):
-                hint, col = "vehicle_speed_kmh looks like m/s (multiply by 3.6)", "vehicle_speed_kmh"
-            elif _near(f, 1 / 1.609344):
-                hint, col = "vehicle_speed_kmh looks like mph (multiply by 1.609)", "vehicle_speed_kmh"
-            elif _near(f, RPM_PER_RADPS):
-                hint, col = "motor_speed_rpm looks like rad/s (multiply by 60/(2 pi) = 9.549)", "motor_speed_rpm"
-            else:
-                hint, col = (f"check both units, the vehicle's wheel_radius_m ({r:g} m) and total driveline ratio "
-                             f"({ratio:g})", "vehicle_speed_kmh")
+            hint, col = _speed_unit_hint(f, "motor_speed_rpm", f"check both units, the vehicle's wheel_radius_m "
+                                                                  f"({r:g} m) and total driveline ratio ({ratio:g})")
             raise IngestError(path, f"vehicle_speed_kmh is {f:.3g} x the speed from motor_speed_rpm (total ratio "
                                     f"{ratio:g}, wheel radius {r:g} m) while the lockup clutch is engaged; expected "
                                     "about 1", column=col, hint=hint)
