@@ -31,7 +31,7 @@ import numpy as np
 from .cycle import Cycle
 from .design import J_PER_KWH, motor_overrides, scale_motor
 from .driveline import topology
-from .params import Vehicle, batch_slice, batched
+from .params import Vehicle, batch_slice, batched, get_value
 from .qss import simulate_qss
 
 PARAMETERS = {
@@ -48,18 +48,23 @@ PARAMETERS = {
     "gearbox_efficiency": ("gearbox efficiency", "-"),
 }
 
+#: parameters that are one vehicle field each (dotted name); the others are derived below
+DIRECT = {
+    "rolling_resistance": "rolling_resistance", "gear_ratio": "driveline.gearbox.ratio", "aux_power": "aux_power_W",
+    "coulomb_friction": "driveline.transmission.coulomb_friction_Nm",
+    "viscous_friction": "driveline.transmission.viscous_friction_Nms",
+    "gearbox_efficiency": "driveline.gearbox.efficiency",
+}
+
 
 def base_value(vehicle: Vehicle, name: str) -> float:
     """The parameter's value in ``vehicle``."""
     v = vehicle
     values = {
         "mass": lambda: v.mass_kg, "drag_area": lambda: v.frontal_area_m2 * v.drag_coefficient,
-        "wheel_inertia": lambda: v.wheel_inertia_kgm2, "rolling_resistance": lambda: v.rolling_resistance,
-        "gear_ratio": lambda: v.driveline.gearbox.ratio, "aux_power": lambda: v.aux_power_W,
-        "motor_size": lambda: v.motor.max_torque_Nm, "motor_loss": lambda: 1.0,
-        "coulomb_friction": lambda: v.driveline.transmission.coulomb_friction_Nm,
-        "viscous_friction": lambda: v.driveline.transmission.viscous_friction_Nms,
-        "gearbox_efficiency": lambda: v.driveline.gearbox.efficiency,
+        "wheel_inertia": lambda: v.wheel_inertia_kgm2, "motor_size": lambda: v.motor.max_torque_Nm,
+        "motor_loss": lambda: 1.0,
+        **{k: (lambda dotted=dotted: get_value(v, dotted)) for k, dotted in DIRECT.items()},
     }
     if name not in values:
         raise KeyError(f"unknown sensitivity parameter {name!r}; expected one of {sorted(PARAMETERS)}")
@@ -80,18 +85,8 @@ def overrides(vehicle: Vehicle, values: Mapping[str, np.ndarray]) -> dict[str, n
             o["drag_coefficient"] = x / v.frontal_area_m2
         elif name == "wheel_inertia":
             o["wheel_inertia_constant"] = x / (v.wheel_mass_kg * v.wheel_radius_m**2)
-        elif name == "rolling_resistance":
-            o["rolling_resistance"] = x
-        elif name == "gear_ratio":
-            o["driveline.gearbox.ratio"] = x
-        elif name == "aux_power":
-            o["aux_power_W"] = x
-        elif name == "coulomb_friction":
-            o["driveline.transmission.coulomb_friction_Nm"] = x
-        elif name == "viscous_friction":
-            o["driveline.transmission.viscous_friction_Nms"] = x
-        elif name == "gearbox_efficiency":
-            o["driveline.gearbox.efficiency"] = x
+        elif name in DIRECT:
+            o[DIRECT[name]] = x
         elif name in ("motor_size", "motor_loss"):
             continue
         else:
