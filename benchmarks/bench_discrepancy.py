@@ -1,6 +1,7 @@
 """Benchmark of the discrepancy workflow: the shipped logs (time, findings vs truth) and the full
-evaluation matrix (time and the issue's target figures). `--calibrate N` runs N effect-free
-seeds and prints the largest held-out gain of any candidate (the margin must exceed it).
+evaluation matrix (time and the issue's target figures), both with the built-in (calibrated)
+settings. `--calibrate N` runs `discrepancy_eval.calibrate` on N effect-free seeds (what rule
+discrepancy_calibration does) and prints the largest held-out gain and the derived settings.
 
     .venv/bin/python benchmarks/bench_discrepancy.py [--shipped-only] [--calibrate 12] [--out FILE]
 """
@@ -33,22 +34,14 @@ def main():
         print(f"  {e['id']}: {e['value']:.4g} +/- {e['uncertainty']:.2g} (truth {tm})")
     print(f"  truth: {sorted(truth['effects'])}")
     if a.calibrate:
-        cases = [{"name": f"free_{s}", "kind": "effect_free", "effects": {}, "seed": s, "left_out": []}
-                 for s in range(1001, 1001 + a.calibrate)]
-        s0 = dsc.Settings(margin=0.0, max_effects=1)
-        gains, excess = [], {}
-        for c in cases:
-            r = ev.run_case(c, "/tmp/bench_dsc_cal", False, s0)["result"]
-            gains.append(max(x["gain"] for x in r["candidates_scored"][0]))
-            for lf in r["logs"].values():
-                for sig, s in lf["signals"].items():
-                    excess.setdefault(sig, []).append(s["excess_before"])
-        print(f"calibration on {len(cases)} effect-free seeds: largest held-out gain {max(gains):.4f} "
-              f"(all: {[round(g, 4) for g in gains]}); largest excess per signal "
-              f"{ {k: round(max(v), 2) for k, v in excess.items()} }")
+        t0 = time.perf_counter()
+        cal = ev.calibrate(dsc.Settings(), seeds=tuple(range(1001, 1001 + a.calibrate)), workers=2)
+        print(f"calibration on {a.calibrate} effect-free seeds: {time.perf_counter() - t0:.0f} s; largest held-out "
+              f"gain {cal['largest_gain']:.4f}; largest excess per signal "
+              f"{ {k: round(v['max'], 2) for k, v in cal['excess'].items()} }; derived {cal['settings']}")
     if not a.shipped_only:
         t0 = time.perf_counter()
-        out = ev.evaluate(dsc.Settings(), reduced=a.reduced,
+        out = ev.evaluate(dsc.Settings(), reduced=a.reduced, workers=2,
                           progress=lambda r: print(f"  {r['case']['name']}: {[e['id'] for e in r['result']['effects']]} "
                                                    f"{r['result']['verdict']} ({r['seconds']:.1f} s)", flush=True))
         print(f"evaluation matrix: {time.perf_counter() - t0:.0f} s")

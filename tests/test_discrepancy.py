@@ -1,4 +1,5 @@
-"""The discrepancy workflow on rig logs with known hidden effects (a reduced evaluation matrix),
+"""The discrepancy workflow on rig logs with known hidden effects (a reduced evaluation matrix: one
+seed per case, three pairs, three left-out effects; the full one is benchmarks/bench_discrepancy.py),
 on the shipped logs (scored against data/rig_truth/shipped.yaml, read here only) and the model patch."""
 
 from concurrent.futures import ProcessPoolExecutor
@@ -24,12 +25,14 @@ def _reduced_cases():
     pairs = [{"name": f"pair_{a}+{b}", "kind": "pair", "effects": {a: ev.MAGNITUDES[a], b: ev.MAGNITUDES[b]},
               "seed": 8, "left_out": []} for a, b in ev.PAIRS[:3]]
     left = [{"name": f"leftout_{e}", "kind": "left_out", "effects": {e: ev.MAGNITUDES[e]}, "seed": 9, "left_out": [e]}
-            for e in ("rc_polarisation", "torque_converter_slip")]
+            for e in ("rc_polarisation", "torque_converter_slip", "auxiliary_load")]
     return singles + free + pairs + left
 
 
 def _run(case, work):
-    return ev.run_case(case, work, True, dsc.Settings(), vehicles_dir=ROOT / "config/vehicles",
+    # the evaluation's full two-log design (the logs are part of the method: each candidate's evidence
+    # must appear in both); the matrix is reduced to one seed per case and a part of the pairs
+    return ev.run_case(case, work, False, dsc.Settings(), vehicles_dir=ROOT / "config/vehicles",
                        base_path=ROOT / "config/rig/scenarios.yaml")
 
 
@@ -45,12 +48,65 @@ def evaluation(tmp_path_factory):
 def test_reduced_matrix_meets_the_targets(evaluation):
     t = evaluation["targets"]
     print(yaml.safe_dump(t))
+    # the issue's targets
     assert t["single_named_right_pct"] >= 90
-    assert t["magnitude_within_20pct_pct"] >= 90
-    assert t["gap_shrink_at_least_50_pct"] >= 80
+    assert t["magnitude_within_20pct_pct"] == 100
+    assert t["gap_shrink_at_least_50_pct"] == 100
     assert t["effect_free_clean_pct"] >= 95
-    assert t["pair_both_named_pct"] >= 66
-    assert t["left_out_no_confident_wrong_pct"] >= 50
+    assert t["pair_both_named_pct"] >= 80
+    assert t["left_out_no_confident_wrong_pct"] >= 80
+
+
+def test_left_out_auxiliary_load_is_not_blamed_on_its_confounded_twin(evaluation):
+    """With auxiliary_load out of the library, current_sensor_offset fits the current but makes the
+    voltage and SOC worse: the consistency rule rejects it and the verdict is an unexplained residual."""
+    case, = [c for c in evaluation["cases"] if c["case"] == "leftout_auxiliary_load"]
+    assert case["named"] == [] and case["verdict"] == "unexplained_residual"
+    assert ("current_sensor_offset", "inconsistent") in [tuple(r) for r in case["rejected"]]
+
+
+def _fit(**gains):
+    return {"id": "x", "gain": sum(gains.values()), "gain_by_signal": gains}
+
+
+def test_rejection_rule():
+    s = dsc.Settings(margin=0.05, consistency=0.05)
+    structured = {"current": [16.0, 15.0], "voltage": [0.1, 0.0], "soc": [0.0, 0.0]}
+    # fits the current, ruins voltage and SOC: inconsistent
+    r = dsc.rejection(_fit(current=15.0, voltage=-1.1, soc=-2.9), structured, s)
+    assert r["reason"] == "inconsistent" and set(r["worse_signals"]) == {"voltage", "soc"}
+    # judged with the accepted effects refitted around it (joint_change) where that is known: a loss
+    # on the held-out gain that the refit removes is no contradiction
+    f = dict(_fit(current=22.0, soc=6.6, voltage=-0.8), joint_change={"current": 22.0, "soc": 6.6, "voltage": 0.3})
+    assert dsc.rejection(f, structured, s) is None
+    f["joint_change"]["voltage"] = -0.06
+    assert dsc.rejection(f, structured, s)["worse_signals"] == {"voltage": 0.06}
+    # a gain on a signal that is already at its effect-free level is no evidence
+    r = dsc.rejection(_fit(voltage=0.6), structured, s)
+    assert r["reason"] == "at_noise_level"
+    assert dsc.rejection(_fit(voltage=0.6), {"voltage": [0.1, 3.0]}, s) is None
+
+
+def test_calibration_sets_margin_thresholds_and_floors(tmp_path):
+    s = dsc.Settings(margin=0.05)
+    cal = ev.calibrate(s, seeds=(1001, 1002), reduced=True, vehicles_dir=ROOT / "config/vehicles",
+                       base_path=ROOT / "config/rig/scenarios.yaml", workers=2)
+    assert [p["seed"] for p in cal["per_seed"]] == [1001, 1002]
+    c = cal["settings"]
+    assert c["margin"] >= max(s.margin, cal["margin_factor"] * cal["largest_gain"])
+    for sig, st in cal["excess"].items():
+        assert st["n"] == 4  # two logs per seed
+        assert c["residual_threshold"][sig] >= cal["threshold_factor"] * st["max"] - 1e-12
+        assert c["residual_threshold"][sig] >= s.residual_threshold[sig]
+        assert c["excess_floor"][sig] == pytest.approx(max(st["max"], 0.0))
+    path = tmp_path / "calibration.json"
+    import json
+    path.write_text(json.dumps(cal))
+    s2 = s.calibrated(dsc.load_calibration(path))
+    assert s2.margin == c["margin"] and s2.excess_floor == {**s.excess_floor, **c["excess_floor"]}
+    path.write_text(json.dumps({"settings": {"margin": 0.1}}))
+    with pytest.raises(ValueError, match="calibration.json.*residual_threshold"):
+        dsc.load_calibration(path)
 
 
 def test_effect_free_logs_say_no_missing_effect(evaluation):
@@ -106,3 +162,36 @@ def test_noise_estimate_from_differences():
     x = np.cumsum(rng.normal(0, 0.001, 5000)) + rng.normal(0, 0.3, 5000)
     assert dsc.noise_rms(x) == pytest.approx(0.3, rel=0.1)
     assert dsc.noise_rms(np.zeros(100), floor=0.05) == 0.05
+
+
+def test_apply_patch_config_routes_the_patch_into_simulate(shipped, tmp_path):
+    """discrepancy.apply_patch: true makes rule simulate of the logged vehicle depend on the patch
+    (and not the boomer's), and the adapter's library call changes the result with it."""
+    import shutil
+    import sys
+
+    from rigenergy.simulate import simulate_files
+
+    sys.path.insert(0, str(ROOT / "tests"))
+    from test_workflow import dry_run_jobs
+
+    f, truth, out = shipped
+    repo = tmp_path / "repo"
+    repo.mkdir()
+    shutil.copy2(ROOT / "Snakefile", repo / "Snakefile")
+    for name in ("workflow", "config", "src", "data", "profiles"):
+        shutil.copytree(ROOT / name, repo / name, ignore=shutil.ignore_patterns("__pycache__", "*.egg-info"))
+    cfg_path = repo / "config/config.yaml"
+    cfg = yaml.safe_load(cfg_path.read_text())
+    cfg["discrepancy"]["apply_patch"] = True
+    cfg_path.write_text(yaml.safe_dump(cfg, sort_keys=False))
+    jobs = dict((rule, outs) for rule, outs in dry_run_jobs(repo, "results/simulate/test_vehicle__slope_route__qss.json"))
+    assert "discrepancy" in jobs
+    jobs = [r for r, _ in dry_run_jobs(repo, "results/simulate/boomer__slope_route__qss.json")]
+    assert "discrepancy" not in jobs
+    s0, _ = simulate_files(ROOT / "config/vehicles/test_vehicle.yaml", ROOT / "config/cycles/slope_route.yaml")
+    s1, _ = simulate_files(ROOT / "config/vehicles/test_vehicle.yaml", ROOT / "config/cycles/slope_route.yaml",
+                           patch=out / "model_patch.yaml")
+    assert s1["model_patch"] == str(out / "model_patch.yaml")
+    assert s1["battery_energy_kWh"] > s0["battery_energy_kWh"] * 1.01  # the auxiliary load and resistance
+    assert s1["soc_end_pct"] < s0["soc_end_pct"]  # ... and the faded capacity

@@ -78,7 +78,8 @@ def _cmd_discrepancy(args) -> int:
 
         cfg = yaml.safe_load(Path(args.config).read_text(encoding="utf-8")) or {}
         settings = Settings.from_dict(cfg.get("discrepancy"))
-    f = run_raw(args.raw, args.out, args.vehicles, settings, transmission_path=args.transmission)
+    f = run_raw(args.raw, args.out, args.vehicles, settings, transmission_path=args.transmission,
+                calibration_path=args.calibration)
     sys.stdout.write(to_json({"verdict": f["verdict"], "effects": [{k: e[k] for k in ("id", "value", "uncertainty")}
                                                                  for e in f["effects"]],
                               "logs": {i: lf["verdict"] for i, lf in f["logs"].items()}, "out": args.out}))
@@ -147,6 +148,8 @@ def build_parser() -> argparse.ArgumentParser:
     q.add_argument("--vehicles", default="config/vehicles", help="directory of the vehicle files the manifest names")
     q.add_argument("--transmission", help="transmission.json of the estimation stage (default: the vehicle file's values)")
     q.add_argument("--config", help="study config whose `discrepancy` block sets the search (default: built-in)")
+    q.add_argument("--calibration", help="calibration.json of rule discrepancy_calibration: margin, thresholds and "
+                                         "gap floors from effect-free logs (default: the built-in calibrated values)")
     q.set_defaults(func=_cmd_discrepancy)
     m = sub.add_parser("make-logs", help="make test logs with the virtual test rig (synthetic data)")
     m.add_argument("--scenario", required=True, help="scenario name in the scenarios file")

@@ -102,8 +102,18 @@ class Settings:
     ambiguity: float = 0.25            # runner-up within this fraction of the winner's gain: ambiguous
     # excess (rms^2/noise^2 - 1) per signal above which a residual counts as structured
     residual_threshold: dict = field(default_factory=lambda: {"voltage": 1.0, "soc": 2.0, "current": 1.0,
-                                                               "torque": 1.0, "motor_speed": 6.0})
+                                                               "torque": 1.0, "motor_speed": 6.5})
     max_effects: int = 4
+    # consistency rule: a candidate that, with the effects accepted so far refitted around it, makes
+    # one of its signals worse by more than this many noise variances per sample is rejected -- it is
+    # the wrong mechanism fitting one signal at the expense of another (e.g. a current-sensor offset
+    # standing in for an auxiliary load: right current, wrong voltage and SOC)
+    consistency: float = 0.05
+    # effect-free excess (rms^2/noise^2 - 1) per signal: the largest residual the model keeps on logs
+    # without any missing effect (calibration on 12 effect-free rig logs, seeds 1001-1012, of
+    # 2026-12-12; the workflow recomputes it, rule discrepancy_calibration); gaps are measured above it
+    excess_floor: dict = field(default_factory=lambda: {"voltage": 0.12, "soc": 0.04, "current": 0.23,
+                                                         "torque": 0.30, "motor_speed": 5.2})
     smooth_samples: int = 11
     noise_floor: dict = field(default_factory=lambda: {"voltage": 0.1, "soc": 0.03, "current": 0.3,
                                                         "torque": 1.0, "motor_speed": 0.5})
@@ -115,10 +125,21 @@ class Settings:
         d.pop("apply_patch", None)
         if "candidates" in d:
             d["candidates"] = tuple(d["candidates"])
-        for key in ("noise_floor", "residual_threshold"):
+        d.pop("calibration", None)
+        for key in ("noise_floor", "residual_threshold", "excess_floor"):
             if key in d:
                 d[key] = {**getattr(cls(), key), **d[key]}
         return cls(**{k: v for k, v in d.items() if k in cls.__dataclass_fields__})
+
+    def calibrated(self, calibration: dict | None) -> "Settings":
+        """These settings with the margin, thresholds and floors of a calibration record
+        (:func:`rigenergy.discrepancy_eval.calibrate`; None: unchanged)."""
+        if not calibration:
+            return self
+        c = calibration["settings"]
+        return replace(self, margin=float(c["margin"]),
+                       residual_threshold={**self.residual_threshold, **c["residual_threshold"]},
+                       excess_floor={**self.excess_floor, **c["excess_floor"]})
 
 
 # ----------------------------------------------------------------------------- log inputs
@@ -529,6 +550,29 @@ class _Search:
                 total = sc if total is None else total + sc
         return total, parts
 
+    def joint_change(self, cid: str, value: float, accepted: dict) -> dict:
+        """{signal: decrease of the mean squared residual (noise variances per sample, all logs)} when
+        ``cid`` = ``value`` is added and the accepted effects are refitted around it (one pass)."""
+        new = {**accepted, cid: value}
+        for eid in accepted:
+            new[eid] = self.fit(eid, {k: v for k, v in new.items() if k != eid})["value"]
+        signals = set(CANDIDATES[cid].signals).union(*(CANDIDATES[k].signals for k in accepted))
+        _, before = self.block_scores(self.evaluate(dict(accepted), signals), signals)
+        _, after = self.block_scores(self.evaluate(new, signals), signals)
+        out = {}
+        for (lid, sig), sc in before.items():
+            out[sig] = out.get(sig, 0.0) + float(sc[0].sum() - after[(lid, sig)][0].sum())
+        return out
+
+    def excess(self, values: dict) -> dict:
+        """{signal: [excess rms^2/noise^2 - 1 per log]} of the model with ``values``."""
+        out = {}
+        for li, res in enumerate(self.evaluate(values, SIGNALS)):
+            for sig, r in res.items():
+                x = r[0]
+                out.setdefault(sig, []).append(float(np.mean(x * x)) / self.noise[li][sig] ** 2 - 1.0 if x.size else 0.0)
+        return out
+
     def evaluate(self, values: dict, signals) -> list[dict]:
         return [residuals(lg, predict(lg, values, signals)) for lg in self.logs]
 
@@ -578,10 +622,33 @@ class _Search:
                     abs(value - c.bounds[0]) < 1e-12 or abs(value - c.bounds[1]) < 1e-12)}
 
 
-def _signal_stats(lg: LogInputs, r: np.ndarray, sigma: float) -> dict:
+def _signal_stats(lg: LogInputs, r: np.ndarray, sigma: float, floor: float = 0.0) -> dict:
+    """RMS, noise, excess rms^2/noise^2 - 1 and the gap: the RMS above the noise and above the
+    effect-free excess ``floor`` (noise * sqrt(max(excess - floor, 0)))."""
     rms = float(np.sqrt(np.mean(r * r))) if r.size else None
-    return {"rms": rms, "noise_rms": sigma, "gap": float(math.sqrt(max(rms * rms - sigma * sigma, 0.0))) if rms else 0.0,
-            "excess": float(rms * rms / (sigma * sigma) - 1.0) if rms else 0.0}
+    excess = float(rms * rms / (sigma * sigma) - 1.0) if rms else 0.0
+    return {"rms": rms, "noise_rms": sigma, "gap": sigma * math.sqrt(max(excess - floor, 0.0)), "excess": excess}
+
+
+def rejection(fit: dict, excess: dict, settings: Settings) -> dict | None:
+    """Why candidate ``fit`` may not be named, or None. ``excess`` is {signal: [excess per log]} with
+    the effects accepted so far.
+
+    - ``inconsistent``: with the accepted effects refitted around it (``fit["joint_change"]``, the
+      change of each signal's mean squared residual in noise variances per sample; the held-out
+      ``gain_by_signal`` without it) it makes one of its signals worse by more than ``consistency``;
+    - ``at_noise_level``: no signal it improves has a structured residual (excess above
+      ``residual_threshold`` in any log) -- it would fit the effect-free model error, not an effect.
+    """
+    by = fit.get("gain_by_signal", {})
+    change = fit.get("joint_change", by)
+    worse = {sig: -g for sig, g in change.items() if -g > settings.consistency}
+    if worse:
+        return {"reason": "inconsistent", "worse_signals": worse}
+    improved = [sig for sig, g in by.items() if g > settings.margin]
+    if not any(max(excess.get(sig, [0.0])) > settings.residual_threshold.get(sig, 1.0) for sig in improved):
+        return {"reason": "at_noise_level", "excess": {sig: max(excess.get(sig, [0.0])) for sig in improved}}
+    return None
 
 
 def _covariates(lg: LogInputs, signal: str, soc_model: np.ndarray) -> dict:
@@ -642,14 +709,26 @@ def analyse(logs: list[tuple], settings: Settings = Settings()) -> dict:
     accepted: dict[str, float] = {}
     named = []
     rounds = []
+    rejected = []
     while len(accepted) < settings.max_effects:
         fits = [search.fit(cid, accepted) for cid in settings.candidates if cid not in accepted]
         fits.sort(key=lambda f: -f["gain"])
+        excess = search.excess(accepted)
+        best = None
+        for f in fits:
+            if f["gain"] <= settings.margin or f["at_bound"] and f["value"] == 0.0:
+                break
+            f = dict(f, joint_change=search.joint_change(f["id"], f["value"], accepted))
+            reason = rejection(f, excess, settings)
+            if reason is None:
+                best = f
+                break
+            rejected.append({"round": len(rounds), "id": f["id"], "gain": f["gain"], "value": f["value"],
+                             "gain_by_signal": f["gain_by_signal"], "joint_change": f["joint_change"], **reason})
         rounds.append([{k: f[k] for k in ("id", "gain", "value")} for f in fits])
-        if not fits or fits[0]["gain"] <= settings.margin or fits[0]["at_bound"] and fits[0]["value"] == 0.0:
+        if best is None:
             break
-        best = fits[0]
-        rivals = [f["id"] for f in fits[1:] if f["gain"] >= (1.0 - settings.ambiguity) * best["gain"]]
+        rivals = [f["id"] for f in fits if f is not best and f["gain"] >= (1.0 - settings.ambiguity) * best["gain"]]
         accepted[best["id"]] = best["value"]
         # refit the earlier effects on top of the new one (one pass of coordinate descent)
         for eid in list(accepted)[:-1]:
@@ -678,9 +757,11 @@ def analyse(logs: list[tuple], settings: Settings = Settings()) -> dict:
     res_steps = [search.evaluate(vals, SIGNALS) for vals in steps]
     soc_models = [predict(lg, steps[-1], ("voltage",))["soc_model"][0] for lg in L]
     out_logs = {}
-    main_signals = {max(e["gain_by_signal"], key=lambda k: e["gain_by_signal"][k]) for e in named}
+    # the gap shrink is judged on every signal a named effect moves (a friction effect shows in the
+    # closed-clutch torque even where the open-clutch speed stays within its effect-free range)
+    moved = {sig for e in named for sig in CANDIDATES[e["id"]].signals}
     any_structured = False
-    tot_before, tot_after = 0.0, 0.0
+    tot_before, tot_after, raw_before, raw_after = 0.0, 0.0, 0.0, 0.0
     for li, lg in enumerate(L):
         sig_out = {}
         structured = []
@@ -688,14 +769,17 @@ def analyse(logs: list[tuple], settings: Settings = Settings()) -> dict:
             sigma = search.noise[li][sig]
             r0 = res_steps[0][li][sig][0]
             r1 = res_steps[-1][li][sig][0]
-            s0, s1 = _signal_stats(lg, r0, sigma), _signal_stats(lg, r1, sigma)
+            fl = settings.excess_floor.get(sig, 0.0)
+            s0, s1 = _signal_stats(lg, r0, sigma, fl), _signal_stats(lg, r1, sigma, fl)
             cov = _covariates(lg, sig, soc_models[li])
             thr = settings.residual_threshold.get(sig, 1.0)
             if s1["excess"] > thr:
                 structured.append(sig)
-            if sig in main_signals:  # the gap shrink is judged on the signals the named effects explain
-                tot_before += max(s0["excess"], 0.0)
-                tot_after += max(s1["excess"], 0.0)
+            if sig in moved:
+                tot_before += (s0["gap"] / sigma) ** 2
+                tot_after += (s1["gap"] / sigma) ** 2
+                raw_before += max(s0["excess"], 0.0)
+                raw_after += max(s1["excess"], 0.0)
             sig_out[sig] = {"unit": UNITS[sig], "samples": int(r0.size), "rms_before": s0["rms"], "noise_rms": sigma,
                             "gap_before": s0["gap"], "rms_after": s1["rms"], "gap_after": s1["gap"],
                             "excess_before": s0["excess"], "excess_after": s1["excess"], "structured_threshold": thr,
@@ -707,9 +791,15 @@ def analyse(logs: list[tuple], settings: Settings = Settings()) -> dict:
             after = {}
             for sig in res_steps[i + 1][li]:
                 sigma = search.noise[li][sig]
-                after[sig] = _signal_stats(lg, res_steps[i + 1][li][sig][0], sigma)
-            prev = {sig: _signal_stats(lg, res_steps[i][li][sig][0], search.noise[li][sig]) for sig in after}
-            main = max(e["gain_by_signal"], key=lambda k: e["gain_by_signal"][k])
+                after[sig] = _signal_stats(lg, res_steps[i + 1][li][sig][0], sigma, settings.excess_floor.get(sig, 0.0))
+            prev = {sig: _signal_stats(lg, res_steps[i][li][sig][0], search.noise[li][sig],
+                                       settings.excess_floor.get(sig, 0.0)) for sig in after}
+            # main signal: the one whose gap (in noise units) this effect closes most in this log;
+            # the largest held-out gain where it closes none
+            closes = {sig: (prev[sig]["gap"] ** 2 - after[sig]["gap"] ** 2) / search.noise[li][sig] ** 2
+                      for sig in e["gain_by_signal"] if sig in after}
+            main = (max(closes, key=closes.get) if closes and max(closes.values()) > 0
+                    else max(e["gain_by_signal"], key=lambda k: e["gain_by_signal"][k]))
             g0 = sig_out[main]["gap_before"] if main in sig_out else 0.0
             g_prev = prev[main]["gap"] if main in prev else 0.0
             g_after = after[main]["gap"] if main in after else 0.0
@@ -731,35 +821,70 @@ def analyse(logs: list[tuple], settings: Settings = Settings()) -> dict:
             verdict = "no_missing_effect"
         out_logs[lg.log_id] = {"signals": sig_out, "effects": effs, "verdict": verdict,
                                "structured_signals": structured,
-                               "summary": summary_sentences(sig_out, effs, verdict)}
+                               "summary": summary_sentences(sig_out, effs, verdict, rejected)}
     effects = [{"id": e["id"], "value": e["value"], "uncertainty": e["uncertainty"], "unit": EFFECTS[e["id"]].unit,
                 "heldout_gain": e["gain"], "gain_by_signal": e["gain_by_signal"], "gain_by_log": e["gain_by_log"],
                 "ambiguous_with": e["ambiguous_with"], "partial": any_structured} for e in named]
     verdict = "unexplained_residual" if any_structured else ("explained" if named else "no_missing_effect")
     shrink = 100.0 * (1.0 - math.sqrt(tot_after) / math.sqrt(tot_before)) if tot_before > 0 else 0.0
+    # the same above the noise only (no effect-free floor): what a plain RMS comparison shows
+    shrink_raw = 100.0 * (1.0 - math.sqrt(raw_after) / math.sqrt(raw_before)) if raw_before > 0 else 0.0
     return {"logs": out_logs, "effects": effects, "verdict": verdict, "gap_shrink_pct": shrink,
-            "candidates_scored": rounds, "settings": {"margin": settings.margin, "n_blocks": settings.n_blocks,
-                                                      "ambiguity": settings.ambiguity,
+            "gap_shrink_above_noise_pct": shrink_raw,
+            "candidates_scored": rounds, "rejected": rejected,
+            "settings": {"margin": settings.margin, "n_blocks": settings.n_blocks, "ambiguity": settings.ambiguity,
+                         "consistency": settings.consistency, "residual_threshold": dict(settings.residual_threshold),
+                         "excess_floor": dict(settings.excess_floor),
                                                       "candidates": list(settings.candidates)}}
 
 
-def summary_sentences(sig_out: dict, effs: list[dict], verdict: str) -> str:
+#: plain-language magnitudes for the sentences (the others quote the effect's meaning)
+PLAIN = {
+    "capacity_fade": lambda m, u: f"{100 * (1 - m):.1f} +/- {100 * u:.1f} % of nominal capacity",
+    "resistance_growth": lambda m, u: f"internal resistance {100 * (1 + m):.0f} +/- {100 * u:.0f} % of the table",
+    "auxiliary_load": lambda m, u: f"an unmodelled constant consumer of {m / 1000:.2f} +/- {u / 1000:.2f} kW",
+    "current_sensor_offset": lambda m, u: f"the logged current reads {m:.2f} +/- {u:.2f} A too high",
+}
+REGION_LABELS = {"soc_pct": ("SOC", "%"), "temperature_C": ("battery temperature", "degC"),
+                 "current_A": ("battery current", "A"), "speed_kmh": ("speed", "km/h"), "grade_pct": ("grade", "%")}
+
+
+def _where(reg: dict) -> str:
+    """Where a region lies, in words."""
+    k = reg["kind"]
+    if k == "time":
+        return f"between {reg['from']:.0f} s and {reg['to']:.0f} s"
+    if k == "clutch_locked":
+        return "with the lockup clutch " + ("closed" if reg["from"] > 0 else "open")
+    if k == "standstill":
+        return "at a standstill" if reg["from"] > 0 else "while driving"
+    name, unit = REGION_LABELS.get(k, (k, ""))
+    lo, hi = reg["from"], reg["to"]
+    if lo <= -1e3 or (k == "temperature_C" and lo <= -40) or (k == "grade_pct" and lo <= -100):
+        return f"for {name} below {hi:g} {unit}"
+    if hi >= 1e3 or (k == "soc_pct" and hi > 100) or (k in ("temperature_C", "speed_kmh") and hi >= 50) or (
+            k == "grade_pct" and hi >= 100):
+        return f"for {name} above {lo:g} {unit}"
+    return f"for {name} between {lo:g} and {hi:g} {unit}"
+
+
+def summary_sentences(sig_out: dict, effs: list[dict], verdict: str, rejected: list[dict] = ()) -> str:
     """Sentences a person can act on."""
     parts = []
     worst = max(sig_out, key=lambda s: sig_out[s]["excess_before"]) if sig_out else None
     if worst is not None and sig_out[worst]["regions"]:
         reg = sig_out[worst]["regions"][0]
         direction = "higher" if reg["mean"] > 0 else "lower"
-        where = (f"between {reg['from']:.0f} s and {reg['to']:.0f} s" if reg["kind"] == "time"
-                 else f"for {reg['kind']} in [{reg['from']:g}, {reg['to']:g})")
-        parts.append(f"Measured {LABELS[worst]} is {direction} than modelled {where} "
+        parts.append(f"Measured {LABELS[worst]} is {direction} than modelled {_where(reg)} "
                      f"(by {abs(reg['mean']):.3g} {UNITS[worst]} on average).")
     for e in effs:
         sig = e["main_signal"]
         so = sig_out.get(sig, {})
         alt = f" (ambiguous with {', '.join(e['ambiguous_with'])})" if e["ambiguous_with"] else ""
-        parts.append(f"Best explained by {e['id']}: {e['params']['magnitude']:.4g} +/- "
-                     f"{e['uncertainty']['magnitude']:.2g} {e['params']['unit']}{alt}. RMS {LABELS[sig]} gap "
+        m, u = e["params"]["magnitude"], e["uncertainty"]["magnitude"]
+        plain = PLAIN.get(e["id"], lambda m, u: f"{EFFECTS[e['id']].meaning}")(m, u)
+        parts.append(f"Best explained by {e['id'].replace('_', ' ')}: {m:.4g} +/- {u:.2g} {e['params']['unit']} "
+                     f"({plain}){alt}. RMS {LABELS[sig]} gap "
                      f"{so.get('rms_before', float('nan')):.3g} {UNITS[sig]} -> {e['rms_after'].get(sig, float('nan')):.3g} "
                      f"{UNITS[sig]} (noise {so.get('noise_rms', float('nan')):.2g}).")
     if verdict == "no_missing_effect":
@@ -767,6 +892,15 @@ def summary_sentences(sig_out: dict, effs: list[dict], verdict: str) -> str:
     elif verdict == "unexplained_residual":
         parts.append("An unexplained residual remains" + (" after the named effects (partial explanation)." if effs else
                                                           ": no candidate explains it."))
+        named = {e["id"] for e in effs}
+        seen = set()
+        for r in rejected:
+            if r["reason"] != "inconsistent" or r["id"] in named or r["id"] in seen:
+                continue
+            seen.add(r["id"])
+            helped = [LABELS[k] for k, g in r["gain_by_signal"].items() if g > 0]
+            parts.append(f"The nearest candidate, {r['id'].replace('_', ' ')}, would fit the {' and '.join(helped)} but "
+                         f"makes the {' and '.join(LABELS[k] for k in r['worse_signals'])} worse, so it is not named.")
     return " ".join(parts)
 
 
@@ -858,18 +992,42 @@ def rounded(obj, digits: int = 10):
     return obj
 
 
+def load_calibration(path: str | Path | None) -> dict | None:
+    """A calibration record (results/discrepancy/calibration.json), checked; None without a path."""
+    import json
+
+    if not path:
+        return None
+    path = Path(path)
+    try:
+        cal = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError) as exc:
+        raise ValueError(f"{path}: cannot read the discrepancy calibration ({exc})") from exc
+    missing = [k for k in ("margin", "residual_threshold", "excess_floor") if k not in (cal.get("settings") or {})]
+    if missing:
+        raise ValueError(f"{path}: key `settings` of the discrepancy calibration lacks {missing}; expected the "
+                         "record of rigenergy.discrepancy_eval.calibrate")
+    return cal
+
+
 def run_stage(logs: list[tuple], out_dir: str | Path, settings: Settings = Settings(),
-              transmission_path: str | Path | None = None, figures_dir: str | Path | None = None) -> dict:
-    """Analyse ``logs`` (id, table, vehicle), write findings.json, model_patch.yaml and figures."""
+              transmission_path: str | Path | None = None, figures_dir: str | Path | None = None,
+              calibration_path: str | Path | None = None) -> dict:
+    """Analyse ``logs`` (id, table, vehicle), write findings.json, model_patch.yaml and figures.
+    With ``calibration_path`` the margin, thresholds and gap floors come from that calibration."""
     import time
 
     from .io import write_json, write_text
 
     t0 = time.perf_counter()
+    cal = load_calibration(calibration_path)
+    settings = settings.calibrated(cal)
     over = transmission_overrides(transmission_path)
     logs = [(i, tab, with_values(v, over) if over else v) for i, tab, v in logs]
     findings = analyse(logs, settings)
     findings["transmission"] = {"source": str(transmission_path) if over else "vehicle file", "values": over}
+    findings["calibration"] = ({"source": str(calibration_path), "seeds": cal["seeds"], "largest_gain": cal["largest_gain"],
+                                **cal["settings"]} if cal else {"source": "built-in defaults (Settings)"})
     # 10 significant digits: the last bits of the candidate fits vary with the machine's thread
     # scheduling (measured: 1e-15 relative between runs); the written numbers do not
     findings = rounded(findings, 10)
@@ -887,7 +1045,8 @@ def run_stage(logs: list[tuple], out_dir: str | Path, settings: Settings = Setti
 
 
 def run_raw(raw_dir: str | Path, out_dir: str | Path, vehicles_dir: str | Path = "config/vehicles",
-            settings: Settings = Settings(), transmission_path=None, figures: bool = True) -> dict:
+            settings: Settings = Settings(), transmission_path=None, figures: bool = True,
+            calibration_path=None) -> dict:
     """The CLI: read and clean the raw logs of ``raw_dir`` (manifest), then :func:`run_stage`."""
     from .ingest import clean_log, read_log, read_manifest
     from .params import load_vehicle
@@ -897,4 +1056,5 @@ def run_raw(raw_dir: str | Path, out_dir: str | Path, vehicles_dir: str | Path =
         vehicle = load_vehicle(e.vehicle_path)
         table, _ = clean_log(read_log(e.file), vehicle)
         logs.append((e.id, table, vehicle))
-    return run_stage(logs, out_dir, settings, transmission_path, Path(out_dir) / "figures" if figures else None)
+    return run_stage(logs, out_dir, settings, transmission_path, Path(out_dir) / "figures" if figures else None,
+                     calibration_path)

@@ -129,7 +129,7 @@ def run_case(case: dict, work, reduced: bool, settings, vehicles_dir="config/veh
 def score(runs: list[dict]) -> dict:
     """Confusion matrix, magnitude errors, gap shrink and the issue's target figures."""
     conf: dict[str, dict[str, int]] = {}
-    single_ok, single_n, mag_err, shrink = 0, 0, [], []
+    single_ok, single_n, mag_err, shrink, shrink_raw = 0, 0, [], [], []
     free_clean, free_n, pair_ok, pair_n, lo_ok, lo_n = 0, 0, 0, 0, 0, 0
     rows = []
     for run in runs:
@@ -139,7 +139,9 @@ def score(runs: list[dict]) -> dict:
         true = "+".join(sorted(case["effects"])) or "none"
         row = {"case": case["name"], "kind": case["kind"], "true": case["effects"], "named": named,
                "verdict": res["verdict"], "seconds": round(run["seconds"], 2),
-               "fitted": {e["id"]: e["value"] for e in res["effects"]}}
+               "fitted": {e["id"]: e["value"] for e in res["effects"]},
+               "heldout_gain": {e["id"]: e["heldout_gain"] for e in res["effects"]},
+               "rejected": [(r["id"], r["reason"]) for r in res.get("rejected", [])]}
         if case["kind"] == "single":
             conf.setdefault(true, {}).setdefault(first, 0)
             conf[true][first] += 1
@@ -153,7 +155,9 @@ def score(runs: list[dict]) -> dict:
                 row["magnitude_error"] = err
         if case["kind"] in ("single", "pair") and named:
             shrink.append(res["gap_shrink_pct"])
+            shrink_raw.append(res["gap_shrink_above_noise_pct"])
             row["gap_shrink_pct"] = res["gap_shrink_pct"]
+            row["gap_shrink_above_noise_pct"] = res["gap_shrink_above_noise_pct"]
         if case["kind"] == "effect_free":
             free_n += 1
             free_clean += int(not named)
@@ -176,6 +180,9 @@ def score(runs: list[dict]) -> dict:
         "magnitude_error_median": float(np.median(mag_err)) if mag_err else None,
         "gap_shrink_at_least_50_pct": pct(sum(s >= 50 for s in shrink), len(shrink)),
         "gap_shrink_median_pct": float(np.median(shrink)) if shrink else None,
+        # the RMS above the noise alone (no effect-free floor), for comparison
+        "gap_shrink_above_noise_median_pct": float(np.median(shrink_raw)) if shrink_raw else None,
+        "gap_shrink_above_noise_min_pct": float(np.min(shrink_raw)) if shrink_raw else None,
         "effect_free_clean_pct": pct(free_clean, free_n), "effect_free_target_pct": 95,
         "pair_both_named_pct": pct(pair_ok, pair_n), "pair_target_pct": 80,
         "left_out_no_confident_wrong_pct": pct(lo_ok, lo_n), "left_out_target_pct": 80,
@@ -184,8 +191,31 @@ def score(runs: list[dict]) -> dict:
     return {"targets": targets, "confusion": conf, "cases": rows}
 
 
+def _run_cases(case_list, work, reduced, settings, vehicles_dir, base_path, workers: int = 1, progress=None):
+    """run_case over ``case_list`` (in order), in ``workers`` processes."""
+    runs = []
+    if workers <= 1:
+        for c in case_list:
+            runs.append(run_case(c, work, reduced, settings, vehicles_dir, base_path))
+            if progress:
+                progress(runs[-1])
+        return runs
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+
+    # spawn, not fork: the parent may already run numba's OpenMP threads (fork is unsafe then)
+    with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn")) as pool:
+        futs = [pool.submit(run_case, c, work, reduced, settings, vehicles_dir, base_path) for c in case_list]
+        for f in futs:
+            runs.append(f.result())
+            if progress:
+                progress(runs[-1])
+    return runs
+
+
 def evaluate(settings=None, reduced: bool = False, work: str | Path | None = None, case_list=None,
-             vehicles_dir="config/vehicles", base_path="config/rig/scenarios.yaml", progress=None) -> dict:
+             vehicles_dir="config/vehicles", base_path="config/rig/scenarios.yaml", progress=None,
+             workers: int = 1) -> dict:
     """Run the matrix (or ``case_list``) and score it; returns the evaluation record."""
     from . import discrepancy as dsc
 
@@ -193,14 +223,65 @@ def evaluate(settings=None, reduced: bool = False, work: str | Path | None = Non
     case_list = case_list if case_list is not None else cases(reduced)
     t0 = time.perf_counter()
     with tempfile.TemporaryDirectory() as tmp:
-        work = Path(work or tmp)
-        runs = []
-        for c in case_list:
-            runs.append(run_case(c, work, reduced, settings, vehicles_dir, base_path))
-            if progress:
-                progress(runs[-1])
+        runs = _run_cases(case_list, Path(work or tmp), reduced, settings, vehicles_dir, base_path, workers, progress)
     out = score(runs)
     out["seconds"] = time.perf_counter() - t0
     out["settings"] = {k: (list(v) if isinstance(v, tuple) else v) for k, v in settings.__dict__.items()}
     out["reduced"] = reduced
     return out
+
+
+#: Effect-free seeds of the calibration (apart from the evaluation's effect-free seeds 101-108, so
+#: the evaluation's false-alarm rate is measured on logs the calibration never saw).
+CALIBRATION_SEEDS = tuple(range(1001, 1013))
+
+
+def calibrate(settings=None, seeds=CALIBRATION_SEEDS, reduced: bool = False, work: str | Path | None = None,
+              vehicles_dir="config/vehicles", base_path="config/rig/scenarios.yaml", workers: int = 1,
+              margin_factor: float = 2.0, threshold_factor: float = 1.25) -> dict:
+    """Calibrate the discrepancy search on effect-free rig logs (docs/discrepancy.md).
+
+    Every seed's logs are analysed with margin 0 and one round: the best candidate's held-out gain
+    is what noise and the model's own error can gain without any missing effect. Returns the record
+    with ``settings`` = the values :meth:`rigenergy.discrepancy.Settings.calibrated` uses:
+
+    - ``margin`` = max(configured margin, ``margin_factor`` x the largest effect-free gain);
+    - ``residual_threshold[signal]`` = max(configured, ``threshold_factor`` x the largest
+      effect-free excess rms^2/noise^2 - 1 of the signal over seeds and logs);
+    - ``excess_floor[signal]`` = the largest effect-free excess (>= 0): a residual below it cannot be
+      told from an effect-free log, so gaps are measured above it.
+    """
+    from . import discrepancy as dsc
+
+    settings = settings or dsc.Settings()
+    probe = dsc.Settings(**{**settings.__dict__, "margin": 0.0, "max_effects": 1})
+    case_list = [{"name": f"calibration_{s}", "kind": "effect_free", "effects": {}, "seed": int(s), "left_out": []}
+                 for s in seeds]
+    if not case_list:
+        raise ValueError("discrepancy calibration: `seeds` is empty; expected at least one effect-free seed")
+    t0 = time.perf_counter()
+    with tempfile.TemporaryDirectory() as tmp:
+        runs = _run_cases(case_list, Path(work or tmp), reduced, probe, vehicles_dir, base_path, workers)
+    per_seed, excess = [], {}
+    for run in runs:
+        res = run["result"]
+        best = max(res["candidates_scored"][0], key=lambda f: f["gain"])
+        per_seed.append({"seed": run["case"]["seed"], "best_candidate": best["id"], "gain": best["gain"],
+                         "excess": {lid: {sig: v["excess_before"] for sig, v in lf["signals"].items()}
+                                    for lid, lf in res["logs"].items()}})
+        for lf in res["logs"].values():
+            for sig, v in lf["signals"].items():
+                excess.setdefault(sig, []).append(v["excess_before"])
+    max_gain = max(p["gain"] for p in per_seed)
+    stats = {sig: {"median": float(np.median(v)), "max": float(np.max(v)), "n": len(v)} for sig, v in excess.items()}
+    derived = {
+        "margin": max(settings.margin, margin_factor * max_gain),
+        "residual_threshold": {sig: max(settings.residual_threshold.get(sig, 1.0), threshold_factor * st["max"])
+                               for sig, st in stats.items()},
+        "excess_floor": {sig: max(st["max"], 0.0) for sig, st in stats.items()},
+    }
+    return {"seeds": [int(s) for s in seeds], "reduced": reduced, "largest_gain": max_gain,
+            "margin_factor": margin_factor, "threshold_factor": threshold_factor,
+            "configured": {"margin": settings.margin, "residual_threshold": dict(settings.residual_threshold)},
+            "excess": stats, "per_seed": per_seed, "settings": derived,
+            "seconds": time.perf_counter() - t0}
