@@ -45,6 +45,16 @@ discrepancy:
   margin: 0.05
   ambiguity: 0.25        # a runner-up within 25 % of the winner's gain is reported as ambiguous
   n_blocks: 5            # blocked cross-validation: contiguous blocks per log
+  evaluation_in_report: false  # true: the report also runs and shows the evaluation matrix (rule discrepancy_evaluation, ~2 min)
+  consistency: 0.05      # reject a candidate that (earlier effects refitted) makes a signal worse by > 0.05 noise variances per sample
+  # rule discrepancy_calibration (results/discrepancy/calibration.json): effect-free rig logs (the
+  # evaluation's log design, seeds apart from its own effect-free seeds 101-108) set
+  # margin >= margin_factor x their largest held-out gain, the structured-residual thresholds
+  # >= threshold_factor x their largest excess, and the floor above which gaps are measured
+  calibration:
+    seeds: [1001, 1002, 1003, 1004, 1005, 1006, 1007, 1008, 1009, 1010, 1011, 1012]
+    margin_factor: 2.0
+    threshold_factor: 1.25
 
 # The ingest stage (rule ingest, docs/ingest.md): raw test logs -> results/logs/<id>.parquet,
 # <id>.quality.json and results/figures/<id>_quality.png. The logs are those listed in

@@ -30,6 +30,7 @@ REDUCED = {
     "design": {"sensitivity": {"global": {"base_samples": 16, "num_resamples": 20}},
                "configurations": {"robustness": {"samples": 24}}},
     "ddp": {"grid": {"ds_m": 4.0, "n_speeds": 120}},
+    "discrepancy": {"calibration": {"seeds": [1001, 1002]}},
 }
 
 
@@ -67,6 +68,7 @@ def test_full_pipeline_builds_every_stage(reference):
     repo, files = reference
     for part in ("results/logs/tv-track-01.parquet", "results/estimation/transmission.json",
                  "results/validation/battery/tv-battery-01.json", "results/discrepancy/findings.json",
+                 "results/discrepancy/calibration.json",
                  "results/sensitivity/global.json", "results/configurations/summary.json"):
         assert part in files, part
     html = (repo / "reports/report.html").read_text()

@@ -81,22 +81,43 @@ def write_evaluation_figure(evaluation: dict, path) -> Path:
 
 
 def evaluation_figure(evaluation: dict):
-    fig = new_figure(height_in=4.5)
-    ax = fig.subplots()
+    """Left: true effect against the first named effect (single effects and effect-free logs).
+    Right: each of the issue's criteria, achieved against its target."""
+    fig = new_figure(height_in=5.2, layout="constrained")
+    ax, bx = fig.subplots(1, 2, gridspec_kw={"width_ratios": [1.3, 1.0]})
     conf = evaluation["confusion"]
     rows = sorted(conf)
     cols = sorted({c for r in conf.values() for c in r} | set(rows))
     m = np.array([[conf[r].get(c, 0) for c in cols] for r in rows])
-    ax.imshow(m, cmap="Blues")
+    ax.imshow(m, cmap="Blues", vmin=0, vmax=max(int(m.max()), 1) * 1.3)
+    ax.grid(False)
     for i in range(len(rows)):
         for j in range(len(cols)):
             if m[i, j]:
-                ax.text(j, i, str(m[i, j]), ha="center", va="center", fontsize=7)
+                ax.text(j, i, str(m[i, j]), ha="center", va="center", fontsize=7,
+                        color="white" if m[i, j] > 0.6 * m.max() else "black")
     ax.set_xticks(range(len(cols)), cols, rotation=60, ha="right", fontsize=7)
     ax.set_yticks(range(len(rows)), rows, fontsize=7)
     ax.set_xlabel("first named effect")
-    ax.set_ylabel("true effect")
+    ax.set_ylabel("true hidden effect (none: effect-free logs)")
+    ax.set_title("Single effects and effect-free logs [cases]", fontsize=9)
     t = evaluation["targets"]
-    ax.set_title(f"single right {t['single_named_right_pct']:.0f} %, effect-free clean {t['effect_free_clean_pct']:.0f} %, "
-                 f"pairs {t['pair_both_named_pct']:.0f} %", fontsize=8)
+    crit = [("single: right name", t["single_named_right_pct"], 90),
+            ("magnitude within 20 %", t["magnitude_within_20pct_pct"], 100),
+            ("gap shrinks >= 50 %", t["gap_shrink_at_least_50_pct"], 100),
+            ("effect-free: nothing named", t["effect_free_clean_pct"], 95),
+            ("pair: both named", t["pair_both_named_pct"], 80),
+            ("left out: no confident wrong name", t["left_out_no_confident_wrong_pct"], 80)]
+    y = np.arange(len(crit))[::-1]
+    vals = [c[1] if c[1] is not None else 0.0 for c in crit]
+    bx.barh(y, vals, color=["C0" if v >= c[2] else "C3" for v, c in zip(vals, crit)], height=0.6)
+    bx.scatter([c[2] for c in crit], y, marker="|", s=300, color="k", zorder=3)
+    for yy, v in zip(y, vals):
+        bx.text(2, yy, f"{v:.0f} %", ha="left", va="center", fontsize=7, color="white")
+    bx.set_yticks(y, [c[0] for c in crit], fontsize=7)
+    bx.set_xlim(0, 105)
+    bx.set_xlabel("cases meeting it [%]")
+    n = t["counts"]
+    bx.set_title(f"Criteria (tick: target, red: missed)\n{n['single']} single, {n['pair']} pair, "
+                 f"{n['effect_free']} effect-free,\n{n['left_out']} left-out cases", fontsize=8, loc="right")
     return fig

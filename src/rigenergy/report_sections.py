@@ -348,7 +348,27 @@ SIGNAL_LABELS = {"voltage": "battery voltage (V)", "soc": "SOC (%-points)", "cur
                  "torque": "motor torque (N m)", "motor_speed": "motor speed, clutch open (rad/s)"}
 
 
-def discrepancy_section(findings_file, truth_note: str = "") -> dict | None:
+def _evaluation_table(evaluation_file) -> dict | None:
+    ev = _maybe(evaluation_file) if evaluation_file else None
+    if not ev:
+        return None
+    t = ev["targets"]
+    n = t["counts"]
+    rows = [["Right effect named first (single effects)", str(n["single"]), fmt(t["single_named_right_pct"], 0, "%"), "≥ 90 %"],
+            ["Fitted magnitude within 20 % (right names)", str(n["single"]), fmt(t["magnitude_within_20pct_pct"], 0, "%"),
+             "all"],
+            ["RMS gap shrinks ≥ 50 % (named cases)", str(n["single"] + n["pair"]), fmt(t["gap_shrink_at_least_50_pct"], 0, "%"),
+             "all"],
+            ["Nothing named on effect-free logs", str(n["effect_free"]), fmt(t["effect_free_clean_pct"], 0, "%"), "≥ 95 %"],
+            ["Both effects of a pair named", str(n["pair"]), fmt(t["pair_both_named_pct"], 0, "%"), "≥ 80 %"],
+            ["Left-out effect: no confident wrong name", str(n["left_out"]), fmt(t["left_out_no_confident_wrong_pct"], 0, "%"),
+             "≥ 80 %"]]
+    return {"caption": f"Evaluation on rig logs with known hidden effects (results/discrepancy/evaluation.json; "
+                       f"median magnitude error {100 * (t['magnitude_error_median'] or 0):.1f} %)",
+            "header": ["Criterion", "Cases", "Achieved", "Target (issue)"], "rows": rows}
+
+
+def discrepancy_section(findings_file, truth_note: str = "", evaluation_file=None) -> dict | None:
     """What the model misses (results/discrepancy/findings.json), per log and overall."""
     f = _maybe(findings_file)
     if not f:
@@ -362,25 +382,46 @@ def discrepancy_section(findings_file, truth_note: str = "") -> dict | None:
         for s, v in log["signals"].items():
             sig_rows.append([f"<code>{escape(lid)}</code>", escape(SIGNAL_LABELS.get(s, s)), fmt(v.get("rms_before"), 3),
                              fmt(v.get("rms_after"), 3), fmt(v.get("noise_rms"), 3), escape(log["verdict"])])
-    names = ", ".join(f"{e['id']} ({e['value']:.3g} {e['unit']})" for e in f["effects"]) or "no missing effect"
+    names = ", ".join(f"{e['id']} ({e['value']:.4g} {e['unit']})" for e in f["effects"]) or "no missing effect"
     verdict = {"explained": "explained", "no_missing_effect": "no missing effect",
                "unexplained_residual": "an unexplained residual remains"}.get(f["verdict"], f["verdict"])
-    lead = (f"Verdict: {verdict}. The model misses {names}; with them added the residual gap above the noise shrinks by "
-            f"{f['gap_shrink_pct']:.0f} %. The thesis guessed at battery ageing for its faster-falling voltage and drifting "
-            "SOC (4.1.2) but could not test the guess; here each named effect beat “no missing effect” on held-out time "
-            "blocks by more than the configured margin (docs/discrepancy.md says how it was set from effect-free rig logs).")
+    cal = f.get("calibration") or {}
+    if cal.get("seeds"):
+        how = (f"by more than the margin of {cal['margin']:.3g} noise variances per sample (on {len(cal['seeds'])} "
+               f"effect-free rig logs no candidate gained more than {cal['largest_gain']:.2g}; the margin is at least "
+               "twice that, results/discrepancy/calibration.json)")
+    else:
+        how = "by more than the built-in margin (docs/discrepancy.md)"
+    lead = (f"Verdict: {verdict}. The model misses {names}; with them added the residual gap above the effect-free level "
+            f"shrinks by {f['gap_shrink_pct']:.0f} %. The thesis guessed at battery ageing for its faster-falling voltage "
+            "and drifting SOC (4.1.2) but could not test the guess; here each named effect beat “no missing effect” on "
+            f"held-out time blocks {how}, and made no other signal worse.")
     first = next(iter(f["logs"].values()))
     paras = [escape(first.get("summary", ""))] + ([escape(truth_note)] if truth_note else [])
-    return {"anchor": "discrepancy", "heading": "Discrepancy: what the model misses", "lead": lead, "paragraphs": paras,
-            "figures": [("discrepancy_residuals", "Residuals before and after the named effects."),
-                        ("discrepancy_waterfall", "RMS gap per signal after each added effect.")],
-            "tables": [{"caption": "Named effects in order (results/discrepancy/findings.json, model patch "
-                                   "results/discrepancy/model_patch.yaml)",
-                        "header": ["Effect", "Fitted value", "Held-out gain (noise variances)", "Evidence in",
-                                   "Ambiguous with", "Partial"], "rows": eff_rows},
-                       {"caption": "RMS residual per log and signal before and after, against the noise level estimated "
-                                   "from the data", "header": ["Log", "Signal", "RMS before", "RMS after", "Noise RMS",
-                                                               "Verdict"], "rows": sig_rows}]}
+    rej = {}
+    for r in f.get("rejected") or []:
+        rej.setdefault(r["id"], r)
+    if rej:
+        why = {"inconsistent": lambda r: "made the " + ", ".join(SIGNAL_LABELS.get(k, k).split(" (")[0] for k in r["worse_signals"])
+               + " worse on held-out data",
+               "at_noise_level": lambda r: "would only fit residuals already at their effect-free level"}
+        paras.append("Candidates considered and not named: " + "; ".join(
+            f"{escape(i)} (held-out gain {r['gain']:.2g}, {escape(why[r['reason']](r))})" for i, r in rej.items()) + ".")
+    out = {"anchor": "discrepancy", "heading": "Discrepancy: what the model misses", "lead": lead, "paragraphs": paras,
+           "figures": [("discrepancy_residuals", "Residuals before and after the named effects."),
+                       ("discrepancy_waterfall", "RMS gap per signal after each added effect.")],
+           "tables": [{"caption": "Named effects in order (results/discrepancy/findings.json, model patch "
+                                  "results/discrepancy/model_patch.yaml)",
+                       "header": ["Effect", "Fitted value", "Held-out gain (noise variances)", "Evidence in",
+                                  "Ambiguous with", "Partial"], "rows": eff_rows},
+                      {"caption": "RMS residual per log and signal before and after, against the noise level estimated "
+                                  "from the data", "header": ["Log", "Signal", "RMS before", "RMS after", "Noise RMS",
+                                                              "Verdict"], "rows": sig_rows}]}
+    evaluation = _evaluation_table(evaluation_file)
+    if evaluation:
+        out["tables"].append(evaluation)
+        out["figures"].append(("discrepancy_evaluation", "Evaluation: true effect against the first named effect."))
+    return out
 
 
 def ddp_section(summary_files, figures=()) -> dict | None:

@@ -29,6 +29,7 @@ rule html_report:
         transmission=[f for f in validation_targets() if f == "results/estimation/transmission.json"],
         design=[f for f in design_targets() if f.endswith(".json")],
         discrepancy=[f for f in discrepancy_targets() if f.endswith("findings.json")],
+        discrepancy_evaluation=[f for f in discrepancy_targets() if f.endswith("evaluation.json")],
         ddp=[f for f in ddp_targets() if f.endswith("summary.json")],
         figures=ingest_targets("figure")
         + [f for f in validation_targets() + design_targets() + discrepancy_targets() + ddp_targets()

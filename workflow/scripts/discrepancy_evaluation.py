@@ -1,15 +1,24 @@
-"""Rule discrepancy_evaluation: thin adapter around rigenergy.discrepancy_eval.evaluate."""
+"""Rule discrepancy_evaluation: thin adapter around rigenergy.discrepancy_eval.evaluate.
+
+The cases run in spawned processes, which re-import this script: hence the __main__ guard."""
 
 import logging
 
-from rigenergy.discrepancy import Settings
+from rigenergy.discrepancy import Settings, load_calibration, rounded
 from rigenergy.discrepancy_eval import evaluate
 from rigenergy.discrepancy_figures import write_evaluation_figure
 from rigenergy.io import write_json
 
-logging.basicConfig(filename=snakemake.log[0], level=logging.INFO)
-ev = evaluate(Settings.from_dict(snakemake.params.settings), reduced=False, base_path=snakemake.input.scenarios,
-              progress=lambda r: logging.info("%s: %s", r["case"]["name"], [e["id"] for e in r["result"]["effects"]]))
-write_json(snakemake.output.json, ev)
-write_evaluation_figure(ev, snakemake.output.figure)
-logging.info("targets %s", ev["targets"])
+
+def main(snakemake):
+    logging.basicConfig(filename=snakemake.log[0], level=logging.INFO)
+    settings = Settings.from_dict(snakemake.params.settings).calibrated(load_calibration(snakemake.input.calibration))
+    ev = evaluate(settings, reduced=False, base_path=snakemake.input.scenarios, workers=snakemake.threads,
+                  progress=lambda r: logging.info("%s: %s", r["case"]["name"], [e["id"] for e in r["result"]["effects"]]))
+    write_json(snakemake.output.json, rounded(ev, 10))
+    write_evaluation_figure(ev, snakemake.output.figure)
+    logging.info("targets %s", ev["targets"])
+
+
+if __name__ == "__main__":
+    main(snakemake)  # noqa: F821 (injected by Snakemake)

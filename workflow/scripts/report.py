@@ -23,7 +23,8 @@ design = design_sections(*[next((p for p in sm.input.design if p.endswith(n)), N
                          figures=sm.input.figures)
 # stage times (Snakemake's benchmark files) are the one part of the report that changes from run to
 # run; they sit in <span class="timing"> so that comparisons can leave them out
-before += [discrepancy_section(sm.input.discrepancy[0])] if sm.input.discrepancy else []
+before += [discrepancy_section(sm.input.discrepancy[0], evaluation_file=(sm.input.discrepancy_evaluation or [None])[0])
+           ] if sm.input.discrepancy else []
 html = build_report(summaries, figures, sm.params.config, stage_times=stage_times(), stages_before=before + design[:1],
                     stages_after=design[1:] + [ddp_section(sm.input.ddp, sm.input.figures)])
 write_text(sm.output[0], html)

@@ -1,0 +1,24 @@
+"""Rule discrepancy_calibration: thin adapter around rigenergy.discrepancy_eval.calibrate.
+
+The work runs in spawned processes, which re-import this script: hence the __main__ guard."""
+
+import logging
+
+from rigenergy.discrepancy import Settings, rounded
+from rigenergy.discrepancy_eval import calibrate
+from rigenergy.io import write_json
+
+
+def main(snakemake):
+    logging.basicConfig(filename=snakemake.log[0], level=logging.INFO)
+    cal = snakemake.params.calibration
+    c = calibrate(Settings.from_dict(snakemake.params.settings), seeds=cal["seeds"], base_path=snakemake.input.scenarios,
+                  vehicles_dir=snakemake.params.vehicles_dir, workers=snakemake.threads,
+                  margin_factor=cal["margin_factor"], threshold_factor=cal["threshold_factor"])
+    c["seconds"] = round(c["seconds"], 1)
+    write_json(snakemake.output[0], rounded(c, 10))
+    logging.info("largest effect-free gain %.3g; settings %s", c["largest_gain"], c["settings"])
+
+
+if __name__ == "__main__":
+    main(snakemake)  # noqa: F821 (injected by Snakemake)
