@@ -189,6 +189,11 @@ def test_apply_patch_config_routes_the_patch_into_simulate(shipped, tmp_path):
     assert "discrepancy" in jobs
     jobs = [r for r, _ in dry_run_jobs(repo, "results/simulate/boomer__slope_route__qss.json")]
     assert "discrepancy" not in jobs
+    report_jobs = [r for r, _ in dry_run_jobs(repo, "report")]
+    assert "discrepancy_calibration" in report_jobs and "discrepancy_evaluation" not in report_jobs
+    cfg["discrepancy"]["evaluation_in_report"] = True
+    cfg_path.write_text(yaml.safe_dump(cfg, sort_keys=False))
+    assert "discrepancy_evaluation" in [r for r, _ in dry_run_jobs(repo, "report")]
     s0, _ = simulate_files(ROOT / "config/vehicles/test_vehicle.yaml", ROOT / "config/cycles/slope_route.yaml")
     s1, _ = simulate_files(ROOT / "config/vehicles/test_vehicle.yaml", ROOT / "config/cycles/slope_route.yaml",
                            patch=out / "model_patch.yaml")

@@ -93,11 +93,15 @@ def test_interrupted_run_resumes_to_the_same_report(reference, tmp_path):
     env = dict(os.environ, PATH=f"{Path(sys.executable).parent}{os.pathsep}{os.environ.get('PATH', '')}")
     proc = subprocess.Popen([SNAKEMAKE, "--cores", "2", "report"], cwd=repo, env=env, stdout=subprocess.DEVNULL,
                             stderr=subprocess.DEVNULL, start_new_session=True)
-    marker = repo / "results/logs/tv-track-01.parquet"
+    # kill while the discrepancy calibration runs: a job that takes both cores for several seconds, so
+    # no other job finishes at that moment. Snakemake 9.27.1's SIGTERM handler takes the scheduler's
+    # (non-reentrant) lock; a signal that lands while the scheduler itself holds it -- when a job
+    # finishes -- deadlocks Snakemake (docs/report.md), which this test is not about.
+    marker = repo / "results/logs/discrepancy_calibration.log"
     deadline = time.time() + 300
     while not marker.exists() and time.time() < deadline and proc.poll() is None:
         time.sleep(0.2)
-    time.sleep(2.0)  # let a later job start, then kill the run (and its jobs) as `kill` or Ctrl-C would
+    time.sleep(2.0)  # then kill the run (and its jobs) as `kill` or Ctrl-C would
     assert proc.poll() is None, "the run ended before it could be interrupted"
     os.killpg(proc.pid, signal.SIGTERM)
     proc.wait(timeout=120)

@@ -62,7 +62,7 @@ def waterfall_figure(findings):
             vals.append(np.sqrt(num / den) if den else 0.0)
         ax.bar(np.arange(len(steps)) + (j - len(sigs) / 2 + 0.5) * width, vals, width, label=sig)
     ax.set_xticks(np.arange(len(steps)), ["nominal model"] + [f"+ {s}" for s in steps[1:]], rotation=15)
-    ax.set_ylabel("RMS gap above noise [noise sd]")
+    ax.set_ylabel("RMS gap above the effect-free\nlevel [noise sd]")
     ax.set_title(f"RMS gap per signal after each added effect (verdict: {findings['verdict']})")
     ax.legend(fontsize=7, ncol=len(sigs))
     return fig
