@@ -54,6 +54,7 @@ def test_reduced_matrix_meets_the_targets(evaluation):
     assert t["gap_shrink_at_least_50_pct"] == 100
     assert t["effect_free_clean_pct"] >= 95
     assert t["pair_both_named_pct"] >= 80
+    assert t["pair_magnitude_within_20pct_pct"] == 100  # the joint fit separates the two effects' sizes
     assert t["left_out_no_confident_wrong_pct"] >= 80
 
 
@@ -134,7 +135,7 @@ def test_shipped_logs_name_the_hidden_effects(shipped):
     named = {e["id"]: e["value"] for e in f["effects"]}
     assert set(named) == set(truth["effects"])
     for eid, e in truth["effects"].items():
-        assert named[eid] == pytest.approx(e["magnitude"], rel=0.2)
+        assert named[eid] == pytest.approx(e["magnitude"], rel=0.05)  # measured: within 1.3 %
     assert f["verdict"] == "explained"
     assert set(f["logs"]) == set(truth["logs"])
     for lid, lf in f["logs"].items():

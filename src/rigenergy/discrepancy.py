@@ -104,6 +104,7 @@ class Settings:
     residual_threshold: dict = field(default_factory=lambda: {"voltage": 1.0, "soc": 2.0, "current": 1.0,
                                                                "torque": 1.0, "motor_speed": 6.5})
     max_effects: int = 4
+    refit_passes: int = 20             # coordinate-descent passes over the accepted effects (until converged)
     # consistency rule: a candidate that, with the effects accepted so far refitted around it, makes
     # one of its signals worse by more than this many noise variances per sample is rejected -- it is
     # the wrong mechanism fitting one signal at the expense of another (e.g. a current-sensor offset
@@ -702,6 +703,24 @@ def structure(r: np.ndarray, cov: dict) -> dict:
     return out
 
 
+def _refit_jointly(search: "_Search", accepted: dict, passes: int) -> None:
+    """Coordinate descent over the accepted effects (in place) until no value moves by more than
+    1e-4 of its candidate's range, at most ``passes`` passes. Correlated effects (capacity fade
+    and resistance growth both lower the voltage under load) need several: one pass left the
+    shipped logs' capacity fade at 0.142 against a converged 0.12."""
+    if len(accepted) < 2:
+        return
+    for _ in range(passes):
+        moved = 0.0
+        for eid in list(accepted):
+            lo, hi = CANDIDATES[eid].bounds
+            new = search.fit(eid, {k: v for k, v in accepted.items() if k != eid})["value"]
+            moved = max(moved, abs(new - accepted[eid]) / (hi - lo))
+            accepted[eid] = new
+        if moved < 1e-4:
+            return
+
+
 def analyse(logs: list[tuple], settings: Settings = Settings()) -> dict:
     """Find, name and add: ``logs`` are (log id, cleaned table, vehicle). Returns the findings."""
     L = [prepare_log(tab, veh, lid, settings) for lid, tab, veh in logs]
@@ -730,17 +749,15 @@ def analyse(logs: list[tuple], settings: Settings = Settings()) -> dict:
             break
         rivals = [f["id"] for f in fits if f is not best and f["gain"] >= (1.0 - settings.ambiguity) * best["gain"]]
         accepted[best["id"]] = best["value"]
-        # refit the earlier effects on top of the new one (one pass of coordinate descent)
-        for eid in list(accepted)[:-1]:
-            others = {k: v for k, v in accepted.items() if k != eid}
-            accepted[eid] = search.fit(eid, others)["value"]
-        best = dict(best, value=accepted[best["id"]], ambiguous_with=rivals)
+        _refit_jointly(search, accepted, settings.refit_passes)
+        best = dict(best, ambiguous_with=rivals)
         named.append(best)
     # ambiguity against the final set: a rival that, in place of an effect (the others kept),
     # explains almost as much
     for i, e in enumerate(named):
         others = {k: v for k, v in accepted.items() if k != e["id"]}
-        own = search.fit(e["id"], others)["gain"]
+        final = search.fit(e["id"], others)
+        own = final["gain"]
         rivals = []
         for cid in settings.candidates:
             if cid in accepted:
@@ -748,8 +765,9 @@ def analyse(logs: list[tuple], settings: Settings = Settings()) -> dict:
             g = search.fit(cid, others)["gain"]
             if g >= (1.0 - settings.ambiguity) * own:
                 rivals.append({"id": cid, "gain": g})
-        named[i] = dict(e, ambiguous_with=[r["id"] for r in rivals], gain_alone_last=own,
-                        rivals=rivals)
+        # the value of the joint fit; its uncertainty from the folds with the others at their final values
+        named[i] = dict(e, value=accepted[e["id"]], uncertainty=final["uncertainty"],
+                        ambiguous_with=[r["id"] for r in rivals], gain_alone_last=own, rivals=rivals)
     # per-log findings: residuals before, after every added effect, regions, verdict
     steps = [dict()]
     for i in range(len(named)):

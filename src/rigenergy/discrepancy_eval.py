@@ -131,6 +131,7 @@ def score(runs: list[dict]) -> dict:
     conf: dict[str, dict[str, int]] = {}
     single_ok, single_n, mag_err, shrink, shrink_raw = 0, 0, [], [], []
     free_clean, free_n, pair_ok, pair_n, lo_ok, lo_n = 0, 0, 0, 0, 0, 0
+    pair_err = []
     rows = []
     for run in runs:
         case, res = run["case"], run["result"]
@@ -166,6 +167,10 @@ def score(runs: list[dict]) -> dict:
         if case["kind"] == "pair":
             pair_n += 1
             pair_ok += int(set(case["effects"]) <= set(named))
+            fitted = {e["id"]: e["value"] for e in res["effects"]}
+            row["magnitude_error"] = {eid: abs(fitted[eid] - m) / abs(m) for eid, m in case["effects"].items()
+                                      if eid in fitted}
+            pair_err += list(row["magnitude_error"].values())
         if case["kind"] == "left_out":
             lo_n += 1
             confident_wrong = bool(named) and res["verdict"] != "unexplained_residual" and not any(
@@ -185,6 +190,9 @@ def score(runs: list[dict]) -> dict:
         "gap_shrink_above_noise_min_pct": float(np.min(shrink_raw)) if shrink_raw else None,
         "effect_free_clean_pct": pct(free_clean, free_n), "effect_free_target_pct": 95,
         "pair_both_named_pct": pct(pair_ok, pair_n), "pair_target_pct": 80,
+        # beyond the issue: the magnitudes of the named true effects of pairs (joint fit)
+        "pair_magnitude_within_20pct_pct": pct(sum(e <= 0.2 for e in pair_err), len(pair_err)),
+        "pair_magnitude_error_median": float(np.median(pair_err)) if pair_err else None,
         "left_out_no_confident_wrong_pct": pct(lo_ok, lo_n), "left_out_target_pct": 80,
         "counts": {"single": single_n, "pair": pair_n, "effect_free": free_n, "left_out": lo_n},
     }
