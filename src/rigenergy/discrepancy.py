@@ -553,10 +553,9 @@ class _Search:
 
     def joint_change(self, cid: str, value: float, accepted: dict) -> dict:
         """{signal: decrease of the mean squared residual (noise variances per sample, all logs)} when
-        ``cid`` = ``value`` is added and the accepted effects are refitted around it (one pass)."""
+        ``cid`` = ``value`` joins the accepted effects and all are refitted jointly (:func:`_refit_jointly`)."""
         new = {**accepted, cid: value}
-        for eid in accepted:
-            new[eid] = self.fit(eid, {k: v for k, v in new.items() if k != eid})["value"]
+        _refit_jointly(self, new, self.s.refit_passes)
         signals = set(CANDIDATES[cid].signals).union(*(CANDIDATES[k].signals for k in accepted))
         _, before = self.block_scores(self.evaluate(dict(accepted), signals), signals)
         _, after = self.block_scores(self.evaluate(new, signals), signals)
