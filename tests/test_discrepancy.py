@@ -2,7 +2,6 @@
 seed per case, three pairs, three left-out effects; the full one is benchmarks/bench_discrepancy.py),
 on the shipped logs (scored against data/rig_truth/shipped.yaml, read here only) and the model patch."""
 
-from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import numpy as np
@@ -29,20 +28,13 @@ def _reduced_cases():
     return singles + free + pairs + left
 
 
-def _run(case, work):
-    # the evaluation's full two-log design (the logs are part of the method: each candidate's evidence
-    # must appear in both); the matrix is reduced to one seed per case and a part of the pairs
-    return ev.run_case(case, work, False, dsc.Settings(), vehicles_dir=ROOT / "config/vehicles",
-                       base_path=ROOT / "config/rig/scenarios.yaml")
-
-
 @pytest.fixture(scope="module")
 def evaluation(tmp_path_factory):
+    """The reduced matrix on the evaluation's full two-log design (the logs are part of the method:
+    each candidate's evidence must appear in both), one seed per case, in two processes."""
     work = tmp_path_factory.mktemp("dsc_eval")
-    cases = _reduced_cases()
-    with ProcessPoolExecutor(2) as pool:
-        runs = list(pool.map(_run, cases, [work] * len(cases)))
-    return ev.score(runs)
+    return ev.score(ev.run_cases(_reduced_cases(), work, False, dsc.Settings(), ROOT / "config/vehicles",
+                                  ROOT / "config/rig/scenarios.yaml", workers=2))
 
 
 def test_reduced_matrix_meets_the_targets(evaluation):
@@ -168,20 +160,15 @@ def test_noise_estimate_from_differences():
 def test_apply_patch_config_routes_the_patch_into_simulate(shipped, tmp_path):
     """discrepancy.apply_patch: true makes rule simulate of the logged vehicle depend on the patch
     (and not the boomer's), and the adapter's library call changes the result with it."""
-    import shutil
     import sys
 
     from rigenergy.simulate import simulate_files
 
     sys.path.insert(0, str(ROOT / "tests"))
-    from test_workflow import dry_run_jobs
+    from test_workflow import copy_repository, dry_run_jobs
 
     f, truth, out = shipped
-    repo = tmp_path / "repo"
-    repo.mkdir()
-    shutil.copy2(ROOT / "Snakefile", repo / "Snakefile")
-    for name in ("workflow", "config", "src", "data", "profiles"):
-        shutil.copytree(ROOT / name, repo / name, ignore=shutil.ignore_patterns("__pycache__", "*.egg-info"))
+    repo = copy_repository(tmp_path / "repo", extra=("data", "profiles"))
     cfg_path = repo / "config/config.yaml"
     cfg = yaml.safe_load(cfg_path.read_text())
     cfg["discrepancy"]["apply_patch"] = True

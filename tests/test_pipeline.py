@@ -8,7 +8,6 @@ command resumes the same way (outputs are written atomically, so nothing half-wr
 from __future__ import annotations
 
 import os
-import shutil
 import signal
 import subprocess
 import sys
@@ -19,7 +18,7 @@ import pytest
 import yaml
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from test_workflow import SNAKEMAKE, _comparable, run_snakemake  # noqa: E402
+from test_workflow import SNAKEMAKE, _comparable, copy_repository, run_snakemake  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 pytestmark = pytest.mark.slow
@@ -35,10 +34,7 @@ REDUCED = {
 
 
 def _copy(dest: Path) -> Path:
-    dest.mkdir(parents=True)
-    shutil.copy2(ROOT / "Snakefile", dest / "Snakefile")
-    for name in ("workflow", "config", "src", "data", "profiles"):
-        shutil.copytree(ROOT / name, dest / name, ignore=shutil.ignore_patterns("__pycache__", "*.egg-info"))
+    copy_repository(dest, extra=("data", "profiles"))
     cfg = yaml.safe_load((dest / "config/config.yaml").read_text())
 
     def merge(a, b):

@@ -45,10 +45,12 @@ def run_snakemake(repo: Path, *args: str) -> str:
     return out
 
 
-def copy_repository(dest: Path) -> Path:
+def copy_repository(dest: Path, extra: tuple[str, ...] = ()) -> Path:
+    """A copy of what the workflow needs (Snakefile, workflow, config, src; plus ``extra``, e.g.
+    ``("data", "profiles")`` for a run on the shipped logs)."""
     dest.mkdir(parents=True, exist_ok=True)
     shutil.copy2(ROOT / "Snakefile", dest / "Snakefile")
-    for name in ("workflow", "config", "src"):
+    for name in ("workflow", "config", "src", *extra):
         shutil.copytree(ROOT / name, dest / name, ignore=IGNORE)
     return dest
 

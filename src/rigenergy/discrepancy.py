@@ -567,10 +567,9 @@ class _Search:
     def excess(self, values: dict) -> dict:
         """{signal: [excess rms^2/noise^2 - 1 per log]} of the model with ``values``."""
         out = {}
-        for li, res in enumerate(self.evaluate(values, SIGNALS)):
+        for li, (lg, res) in enumerate(zip(self.logs, self.evaluate(values, SIGNALS))):
             for sig, r in res.items():
-                x = r[0]
-                out.setdefault(sig, []).append(float(np.mean(x * x)) / self.noise[li][sig] ** 2 - 1.0 if x.size else 0.0)
+                out.setdefault(sig, []).append(_signal_stats(lg, r[0], self.noise[li][sig])["excess"])
         return out
 
     def evaluate(self, values: dict, signals) -> list[dict]:

@@ -126,6 +126,17 @@ def run_case(case: dict, work, reduced: bool, settings, vehicles_dir="config/veh
     return {"case": case, "result": res, "seconds": time.perf_counter() - t0}
 
 
+#: The issue's criteria: (key in ``targets``, label, case kinds counted, target in % of cases)
+CRITERIA = (
+    ("single_named_right_pct", "single effect: right name first", ("single",), 90),
+    ("magnitude_within_20pct_pct", "fitted magnitude within 20 %", ("single",), 100),
+    ("gap_shrink_at_least_50_pct", "RMS gap shrinks >= 50 % where named", ("single", "pair"), 100),
+    ("effect_free_clean_pct", "effect-free logs: nothing named", ("effect_free",), 95),
+    ("pair_both_named_pct", "pair: both effects named", ("pair",), 80),
+    ("left_out_no_confident_wrong_pct", "left-out effect: no confident wrong name", ("left_out",), 80),
+)
+
+
 def score(runs: list[dict]) -> dict:
     """Confusion matrix, magnitude errors, gap shrink and the issue's target figures."""
     conf: dict[str, dict[str, int]] = {}
@@ -179,27 +190,28 @@ def score(runs: list[dict]) -> dict:
             row["confident_wrong"] = confident_wrong
         rows.append(row)
     pct = lambda a, b: 100.0 * a / b if b else None
+    goal = {key: target for key, _, _, target in CRITERIA}
     targets = {
-        "single_named_right_pct": pct(single_ok, single_n), "single_target_pct": 90,
-        "magnitude_within_20pct_pct": pct(sum(e <= 0.2 for e in mag_err), len(mag_err)), "magnitude_target_pct": 100,
+        "single_named_right_pct": pct(single_ok, single_n), "single_target_pct": goal["single_named_right_pct"],
+        "magnitude_within_20pct_pct": pct(sum(e <= 0.2 for e in mag_err), len(mag_err)), "magnitude_target_pct": goal["magnitude_within_20pct_pct"],
         "magnitude_error_median": float(np.median(mag_err)) if mag_err else None,
         "gap_shrink_at_least_50_pct": pct(sum(s >= 50 for s in shrink), len(shrink)),
         "gap_shrink_median_pct": float(np.median(shrink)) if shrink else None,
         # the RMS above the noise alone (no effect-free floor), for comparison
         "gap_shrink_above_noise_median_pct": float(np.median(shrink_raw)) if shrink_raw else None,
         "gap_shrink_above_noise_min_pct": float(np.min(shrink_raw)) if shrink_raw else None,
-        "effect_free_clean_pct": pct(free_clean, free_n), "effect_free_target_pct": 95,
-        "pair_both_named_pct": pct(pair_ok, pair_n), "pair_target_pct": 80,
+        "effect_free_clean_pct": pct(free_clean, free_n), "effect_free_target_pct": goal["effect_free_clean_pct"],
+        "pair_both_named_pct": pct(pair_ok, pair_n), "pair_target_pct": goal["pair_both_named_pct"],
         # beyond the issue: the magnitudes of the named true effects of pairs (joint fit)
         "pair_magnitude_within_20pct_pct": pct(sum(e <= 0.2 for e in pair_err), len(pair_err)),
         "pair_magnitude_error_median": float(np.median(pair_err)) if pair_err else None,
-        "left_out_no_confident_wrong_pct": pct(lo_ok, lo_n), "left_out_target_pct": 80,
+        "left_out_no_confident_wrong_pct": pct(lo_ok, lo_n), "left_out_target_pct": goal["left_out_no_confident_wrong_pct"],
         "counts": {"single": single_n, "pair": pair_n, "effect_free": free_n, "left_out": lo_n},
     }
     return {"targets": targets, "confusion": conf, "cases": rows}
 
 
-def _run_cases(case_list, work, reduced, settings, vehicles_dir, base_path, workers: int = 1, progress=None):
+def run_cases(case_list, work, reduced, settings, vehicles_dir, base_path, workers: int = 1, progress=None):
     """run_case over ``case_list`` (in order), in ``workers`` processes."""
     runs = []
     if workers <= 1:
@@ -231,7 +243,7 @@ def evaluate(settings=None, reduced: bool = False, work: str | Path | None = Non
     case_list = case_list if case_list is not None else cases(reduced)
     t0 = time.perf_counter()
     with tempfile.TemporaryDirectory() as tmp:
-        runs = _run_cases(case_list, Path(work or tmp), reduced, settings, vehicles_dir, base_path, workers, progress)
+        runs = run_cases(case_list, Path(work or tmp), reduced, settings, vehicles_dir, base_path, workers, progress)
     out = score(runs)
     out["seconds"] = time.perf_counter() - t0
     out["settings"] = {k: (list(v) if isinstance(v, tuple) else v) for k, v in settings.__dict__.items()}
@@ -269,7 +281,7 @@ def calibrate(settings=None, seeds=CALIBRATION_SEEDS, reduced: bool = False, wor
         raise ValueError("discrepancy calibration: `seeds` is empty; expected at least one effect-free seed")
     t0 = time.perf_counter()
     with tempfile.TemporaryDirectory() as tmp:
-        runs = _run_cases(case_list, Path(work or tmp), reduced, probe, vehicles_dir, base_path, workers)
+        runs = run_cases(case_list, Path(work or tmp), reduced, probe, vehicles_dir, base_path, workers)
     per_seed, excess = [], {}
     for run in runs:
         res = run["result"]

@@ -101,13 +101,10 @@ def evaluation_figure(evaluation: dict):
     ax.set_xlabel("first named effect")
     ax.set_ylabel("true hidden effect (none: effect-free logs)")
     ax.set_title("Single effects and effect-free logs [cases]", fontsize=9)
+    from .discrepancy_eval import CRITERIA
+
     t = evaluation["targets"]
-    crit = [("single: right name", t["single_named_right_pct"], 90),
-            ("magnitude within 20 %", t["magnitude_within_20pct_pct"], 100),
-            ("gap shrinks >= 50 %", t["gap_shrink_at_least_50_pct"], 100),
-            ("effect-free: nothing named", t["effect_free_clean_pct"], 95),
-            ("pair: both named", t["pair_both_named_pct"], 80),
-            ("left out: no confident wrong name", t["left_out_no_confident_wrong_pct"], 80)]
+    crit = [(label, t[key], target) for key, label, _, target in CRITERIA]
     y = np.arange(len(crit))[::-1]
     vals = [c[1] if c[1] is not None else 0.0 for c in crit]
     bx.barh(y, vals, color=["C0" if v >= c[2] else "C3" for v, c in zip(vals, crit)], height=0.6)

@@ -349,20 +349,14 @@ SIGNAL_LABELS = {"voltage": "battery voltage (V)", "soc": "SOC (%-points)", "cur
 
 
 def _evaluation_table(evaluation_file) -> dict | None:
+    from .discrepancy_eval import CRITERIA
+
     ev = _maybe(evaluation_file) if evaluation_file else None
     if not ev:
         return None
     t = ev["targets"]
-    n = t["counts"]
-    rows = [["Right effect named first (single effects)", str(n["single"]), fmt(t["single_named_right_pct"], 0, "%"), "≥ 90 %"],
-            ["Fitted magnitude within 20 % (right names)", str(n["single"]), fmt(t["magnitude_within_20pct_pct"], 0, "%"),
-             "all"],
-            ["RMS gap shrinks ≥ 50 % (named cases)", str(n["single"] + n["pair"]), fmt(t["gap_shrink_at_least_50_pct"], 0, "%"),
-             "all"],
-            ["Nothing named on effect-free logs", str(n["effect_free"]), fmt(t["effect_free_clean_pct"], 0, "%"), "≥ 95 %"],
-            ["Both effects of a pair named", str(n["pair"]), fmt(t["pair_both_named_pct"], 0, "%"), "≥ 80 %"],
-            ["Left-out effect: no confident wrong name", str(n["left_out"]), fmt(t["left_out_no_confident_wrong_pct"], 0, "%"),
-             "≥ 80 %"]]
+    rows = [[escape(label), str(sum(t["counts"][k] for k in kinds)), fmt(t[key], 0, "%"),
+             "all" if target == 100 else f"≥ {target} %"] for key, label, kinds, target in CRITERIA]
     return {"caption": f"Evaluation on rig logs with known hidden effects (results/discrepancy/evaluation.json; "
                        f"median magnitude error {100 * (t['magnitude_error_median'] or 0):.1f} %)",
             "header": ["Criterion", "Cases", "Achieved", "Target (issue)"], "rows": rows}
