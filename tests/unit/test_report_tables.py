@@ -212,3 +212,42 @@ def test_progress_is_silent_without_a_terminal_and_shows_when_forced(monkeypatch
     monkeypatch.setenv("RIGENERGY_PROGRESS", "1")
     assert list(progress.progress(range(3), desc="forced", delay_s=0)) == [0, 1, 2]
     assert "forced" in capsys.readouterr().err
+
+
+def test_discrepancy_evaluation_table_has_a_column_pair_per_rig(tmp_path):
+    """The evaluation table shows every source of logs apart; a criterion that does not apply to a
+    rig is empty there (synthetic evaluation record, numbers made up for the test)."""
+    from rigenergy.report.sections import _evaluation_table
+
+    own = {"single_named_right_pct": 100.0, "magnitude_within_20pct_pct": 100.0, "magnitude_error_median": 0.005,
+           "gap_shrink_at_least_50_pct": 100.0, "effect_free_clean_pct": 100.0, "pair_both_named_pct": 100.0,
+           "left_out_no_confident_wrong_pct": 100.0, "left_out_unexplained_pct": 75.0,
+           "counts": {"single": 26, "pair": 12, "effect_free": 8, "left_out": 8}}
+    variant = {**own, "single_named_right_pct": 88.9, "counts": {"single": 18, "pair": 4, "effect_free": 6,
+                                                                "left_out": 4}}
+    ev = {"targets": own, "rigs": {"own": {"targets": own}, "variant": {"targets": variant},
+                                   "pybamm": {"targets": {"no_wrong_confident_name_pct": 50.0,
+                                                          "counts": {"pybamm": 2}}}}}
+    path = tmp_path / "evaluation.json"
+    path.write_text(json.dumps(ev))
+    t = _evaluation_table(path)
+    labels = [c.label for c in t["columns"]]
+    assert labels[:2] == ["Criterion", "Target"] and len(labels) == 2 + 2 * 3
+    rows = {r[0]: r for r in t["rows"]}
+    single = rows["single effect: right name first"]
+    assert single[1] == "≥ 95 %" and single[2:6] == [1.0, 26, 0.889, 18] and single[6:] == [None, None]
+    assert rows["pair: both effects named"][2:6] == [1.0, 12, 1.0, 4]
+    assert rows["outside the vocabulary: unexplained_residual"][2] == 0.75
+    pyb = rows["PyBaMM cells: no wrong confident name"]
+    assert pyb[2:6] == [None, None, None, None] and pyb[6:] == [0.5, 2]
+    # an evaluation file from before the per-rig scoring: the own rig only
+    path.write_text(json.dumps({"targets": own}))
+    assert len(_evaluation_table(path)["columns"]) == 4
+    # the sentence says per rig what is met and names what is missed, with the figure and the target
+    from rigenergy.report.sections import _evaluation_sentence
+
+    path.write_text(json.dumps(ev))
+    said = _evaluation_sentence(path)
+    assert "project's rig: 6 of 7 criteria met; missed: outside the vocabulary" in said
+    assert "variant rig: 5 of 7 criteria met; missed: single effect: right name first 88.9" in said
+    assert "(target 95 %)" in said and "PyBaMM cells: 0 of 1 criteria met" in said

@@ -19,7 +19,7 @@ from rigenergy.report.numbers import num, plus_minus
 from rigenergy.report.tables import Column as C
 from rigenergy.report.tables import table
 
-from rigenergy.study.discrepancy.criteria import CRITERIA
+from rigenergy.study.discrepancy.criteria import CRITERIA, PYBAMM_CRITERION
 
 #: The thesis' Table 4.1: method, objective, time, start/stop inertia, start/stop coulomb friction (normalised).
 THESIS_TABLE_4_1 = [
@@ -252,17 +252,55 @@ def stage_sections(quality=(), battery=(), transmission=None, timings=None, torq
 
 # ----------------------------------------------------------------------------- discrepancy
 
+RIG_LABELS = {"own": "project's rig", "variant": "variant rig", "pybamm": "PyBaMM cells"}
+
+
 def _evaluation_table(evaluation_file) -> dict | None:
+    """The acceptance criteria per source of logs (evaluation.json ``rigs``; an older file without it:
+    the own rig's ``targets``): the share of cases meeting each criterion and their number; a rig
+    a criterion does not apply to shows '–' (PyBaMM's cells have their own criterion)."""
     ev = maybe(evaluation_file) if evaluation_file else None
     if not ev:
         return None
-    t = ev["targets"]
-    rows = [[label, sum(t["counts"][k] for k in kinds), t[key] / 100.0, "all" if target == 100 else f"≥ {target} %"]
-            for key, label, kinds, target in CRITERIA]
-    return table("discrepancy_evaluation", "Evaluation on rig logs with known hidden effects (median magnitude error "
-                 f"{num(t['magnitude_error_median'] or 0, 'share')})",
-                 [C("Criterion"), C("Cases", "count"), C("Achieved", "share"), C("Target")], rows,
+    rigs = {r: sc["targets"] for r, sc in (ev.get("rigs") or {"own": ev}).items()}
+    crit = [(key, label, kinds, target, [r for r in rigs if r != "pybamm"]) for key, label, kinds, target in CRITERIA]
+    if "pybamm" in rigs:
+        key, label, target = PYBAMM_CRITERION
+        crit.append((key, label, tuple(rigs["pybamm"].get("counts") or ()), target, ["pybamm"]))
+    rows = []
+    for key, label, kinds, target, applies in crit:
+        row = [label, "all" if target == 100 else f"≥ {target} %"]
+        for r, t in rigs.items():
+            n = sum((t.get("counts") or {}).get(k, 0) for k in kinds) if r in applies else 0
+            share = t.get(key) / 100.0 if r in applies and t.get(key) is not None else None
+            row += [share, n or None]
+        rows.append(row)
+    cols = [C("Criterion"), C("Target")]
+    for r in rigs:
+        cols += [C(f"Achieved, {RIG_LABELS.get(r, r)}", "share"), C(f"Cases, {RIG_LABELS.get(r, r)}", "count")]
+    med = ", ".join(f"{RIG_LABELS.get(r, r)} {num(t['magnitude_error_median'], 'share')}"
+                    for r, t in rigs.items() if t.get("magnitude_error_median") is not None)
+    return table("discrepancy_evaluation", "Evaluation on logs with known hidden effects, per source of the logs "
+                 "(the project's rig; the variant rig, whose physics, BMS and logger this model does not share; "
+                 f"PyBaMM cells); median magnitude error where named right: {med or 'none named'}", cols, rows,
                  source="results/discrepancy/evaluation.json")
+
+
+def _evaluation_sentence(evaluation_file) -> str | None:
+    """One sentence per source of logs: the criteria it meets and those it misses (with the figure)."""
+    ev = maybe(evaluation_file) if evaluation_file else None
+    if not ev:
+        return None
+    parts = []
+    for r, sc in (ev.get("rigs") or {"own": ev}).items():
+        t = sc["targets"]
+        crit = [(k, lab, tg) for k, lab, _, tg in CRITERIA] if r != "pybamm" else [PYBAMM_CRITERION]
+        scored = [(lab, t[k], tg) for k, lab, tg in crit if t.get(k) is not None]
+        missed = [f"{lab} {num(v / 100.0, 'share')} (target {tg} %)" for lab, v, tg in scored if v < tg]
+        met = len(scored) - len(missed)
+        parts.append(f"{RIG_LABELS.get(r, r)}: {met} of {len(scored)} criteria met"
+                     + (f"; missed: {'; '.join(missed)}" if missed else ""))
+    return "Evaluation on logs with known hidden effects — " + ". ".join(parts) + "."
 
 
 def _rejected_paragraph(f) -> str | None:
@@ -323,6 +361,7 @@ def discrepancy_section(findings_file, truth_note: str = "", evaluation_file=Non
     evaluation = _evaluation_table(evaluation_file)
     if evaluation:
         tables.append(evaluation)
+        paras.append(_evaluation_sentence(evaluation_file))
         figures.append(fig("discrepancy_evaluation", "Evaluation: true effect against the first named effect"))
     answer = (f"Discrepancy: {verdict}; the model misses {names}; the gap above the effect-free level shrinks by "
               f"{num(f['gap_shrink_pct'], 'pct')}.")

@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 
 from rigenergy.plotting.style import new_figure, save_figure, style
-from rigenergy.study.discrepancy.criteria import CRITERIA
+from rigenergy.study.discrepancy.criteria import CRITERIA, PYBAMM_CRITERION
 
 FIGURES = ("discrepancy_residuals.png", "discrepancy_waterfall.png")
 
@@ -113,11 +113,10 @@ def evaluation_figure(evaluation: dict):
     t = evaluation["targets"]
     rigs = {r: sc["targets"] for r, sc in evaluation.get("rigs", {}).items() if r != "pybamm"} or {"own": t}
     crit = [(label, key, target) for key, label, _, target in CRITERIA]
-    if "left_out_unexplained_pct" in next(iter(rigs.values())):
-        crit.append(("outside vocabulary: unexplained_residual", "left_out_unexplained_pct", 80))
     pyb = evaluation.get("rigs", {}).get("pybamm")
     if pyb:
-        crit.append(("PyBaMM: no wrong confident name", "no_wrong_confident_name_pct", 80))
+        key, label, target = PYBAMM_CRITERION
+        crit.append((label, key, target))
         rigs = {**rigs, "pybamm": pyb["targets"]}
     y = np.arange(len(crit))[::-1].astype(float)
     h = 0.8 / len(rigs)
