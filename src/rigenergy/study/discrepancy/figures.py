@@ -15,12 +15,22 @@ from rigenergy.study.discrepancy.criteria import CRITERIA, PYBAMM_CRITERION
 FIGURES = ("discrepancy_residuals.png", "discrepancy_waterfall.png")
 
 
+def _broken_at_gaps(t: np.ndarray, *ys: np.ndarray, factor: float = 5.0):
+    """``t`` and ``ys`` with a NaN inserted where the time step exceeds ``factor`` x its median, so
+    a line is not drawn across samples a signal does not use (e.g. between open-clutch intervals)."""
+    if len(t) < 3:
+        return (t, *ys)
+    dt = np.diff(t)
+    cut = np.flatnonzero(dt > factor * np.median(dt)) + 1
+    return (np.insert(t.astype(float), cut, np.nan), *(np.insert(y.astype(float), cut, np.nan) for y in ys))
+
+
 def residual_figure(series: dict):
     """The residual of every signal, measured - model, before and after the named effects; the logs
     in sequence. ``series``: :func:`rigenergy.study.discrepancy.analysis.residual_series`."""
     logs = series["logs"]
     sigs = [s for s in series["signals"] if any(s in lg["residuals"] for lg in logs)]
-    fig = new_figure(height_in=1.6 * len(sigs) + 0.8)
+    fig = new_figure(height_in=1.6 * len(sigs) + 1.0)
     axes = fig.subplots(len(sigs), 1, squeeze=False)[:, 0]
     offset_t = 0.0
     for lg in logs:
@@ -30,14 +40,17 @@ def residual_figure(series: dict):
                 continue
             t = res[sig]["time_s"]
             step = max(1, len(t) // 3000)
-            ax.plot((t + offset_t)[::step] / 60, res[sig]["before"][::step], lw=0.5, color="0.6")
-            ax.plot((t + offset_t)[::step] / 60, res[sig]["after"][::step], lw=0.5, color="C0")
+            tt, before, after = _broken_at_gaps((t + offset_t)[::step] / 60, res[sig]["before"][::step],
+                                                res[sig]["after"][::step])
+            ax.plot(tt, before, lw=0.5, color="0.6", label="before" if lg is logs[0] else None)
+            ax.plot(tt, after, lw=0.5, color="C0", label="after the named effects" if lg is logs[0] else None)
         offset_t += lg["end_s"] + 60.0  # a minute between the logs
         for ax in axes:
             ax.axvline(offset_t / 60 - 0.5, color="k", lw=0.5, ls=":")
     for ax, sig in zip(axes, sigs):
-        ax.set_ylabel(f"{sig}\n[{series['units'][sig]}]")
-    axes[0].set_title("Residual (measured - model): grey before, blue after the named effects; logs in sequence")
+        ax.set_ylabel(f"{sig.replace('_', ' ')}\n[{series['units'][sig]}]")
+    axes[0].legend(fontsize=7, loc="lower right", ncol=2)
+    fig.suptitle("Residual (measured - model) per signal, the logs in sequence (dotted: end of a log)", fontsize=9)
     axes[-1].set_xlabel("time through the logs [min]")
     return fig
 
