@@ -696,6 +696,26 @@ def test_speed_units_without_wheel_speed_use_the_motor_and_the_ratio(tmp_path, s
            "engaged" in str(err)
 
 
+def test_a_standstill_log_with_noisy_speed_sensors_is_not_a_unit_error(tmp_path, vehicle, signals):
+    """A bench log (the vehicle stands; its speed sensors give noise about zero) has no motion to
+    check the speed units on: the checks are skipped, not failed (synthetic signals)."""
+    rng = np.random.default_rng(3)
+    cols = {c: x.copy() for c, x in signals.items()}
+    n = len(cols["vehicle_speed_kmh"])
+    cols["vehicle_speed_kmh"] = np.round(rng.normal(0.0, 0.05, n), 3)
+    cols["wheel_speed_rpm"] = np.round(rng.normal(0.0, 0.15, n), 3)
+    cols["motor_speed_rpm"] = np.round(rng.normal(0.0, 2.0, n), 2)
+    cols["lockup_clutch"] = np.ones(n)
+    table, quality = cleaned(h.write_csv(tmp_path / "bench.csv", cols), vehicle)
+    checks = quality["unit_checks"]
+    assert checks["vehicle_speed_kmh"]["status"].startswith("skipped")
+    assert checks["motor_speed_rpm"]["status"].startswith("skipped")
+    # the same noise on a moving log does not hide a unit mistake
+    moving = {c: x.copy() for c, x in signals.items()}
+    moving["vehicle_speed_kmh"] = np.round(moving["vehicle_speed_kmh"] / 3.6 + rng.normal(0.0, 0.05, n), 3)
+    assert "looks like m/s" in log_error(h.write_csv(tmp_path / "m.csv", moving)).hint
+
+
 def test_a_log_checked_against_the_wrong_vehicle(tmp_path, vehicle, signals):
     from rigenergy.parameters.vehicle import with_values
 

@@ -23,6 +23,8 @@ from rigenergy.units import KMH, KMH_PER_MPS, RADPS_TO_RPM, RPM_TO_RADPS
 MIN_UNIT_SAMPLES = 20
 #: The unit checks use at most this many evenly spaced samples of a log.
 UNIT_CHECK_SAMPLES = 500_000
+#: A speed counts as motion for the unit checks only this many noise sd (:func:`noise_sd`) above zero.
+NOISE_MULTIPLE = 5.0
 #: Hints look for these factors within this relative tolerance.
 HINT_TOL = 0.15
 
@@ -67,8 +69,21 @@ def _near(value, factor, tol=HINT_TOL) -> bool:
     return value is not None and abs(value / factor - 1.0) <= tol
 
 
+def noise_sd(x: np.ndarray) -> float:
+    """Robust standard deviation of a signal's sample-to-sample noise: the MAD of its first
+    differences / (0.6745 sqrt 2) (0 for a constant or too short signal)."""
+    x = _finite(x)
+    if len(x) < 3:
+        return 0.0
+    d = np.diff(x)
+    return float(np.median(np.abs(d - np.median(d))) / (0.6745 * math.sqrt(2.0)))
+
+
 def _abs_ratio(a, b, mask=None) -> tuple[float | None, int]:
-    """Median of |a|/|b| over samples where both are well away from zero (scale-free selection)."""
+    """Median of |a|/|b| over samples where both are well away from zero (scale-free selection:
+    above a tenth of their 95th percentile and above :data:`NOISE_MULTIPLE` x their noise, so a
+    log at a standstill with noisy speed sensors (a bench log) is skipped, not failed)."""
+    noise_a, noise_b = noise_sd(a), noise_sd(b)
     with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
         a, b = np.abs(a), np.abs(b)
         ok = np.isfinite(a) & np.isfinite(b)
@@ -79,7 +94,7 @@ def _abs_ratio(a, b, mask=None) -> tuple[float | None, int]:
         pa_, pb = np.percentile(a[ok], 95), np.percentile(b[ok], 95)
         if not (pa_ > 0 and pb > 0 and np.isfinite(pa_) and np.isfinite(pb)):
             return None, 0
-        ok &= (a > 0.1 * pa_) & (b > 0.1 * pb)
+        ok &= (a > max(0.1 * pa_, NOISE_MULTIPLE * noise_a)) & (b > max(0.1 * pb, NOISE_MULTIPLE * noise_b))
         n = int(np.count_nonzero(ok))
         if n < MIN_UNIT_SAMPLES:
             return None, n
