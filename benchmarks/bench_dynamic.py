@@ -17,7 +17,7 @@ from _common import ROOT, cpu_time, exponent, goal, interleaved, median_time, re
 def main() -> list[dict]:
     import numba
 
-    from rigenergy.simulation import dynamic
+    from rigenergy.simulation import dynamic, dynamic_kernel as kernel
     from rigenergy.simulation.cycle import Cycle, load_cycle
     from rigenergy.parameters.vehicle import batched, load_vehicle
 
@@ -37,8 +37,12 @@ def main() -> list[dict]:
     wall = statistics.median(r[0] for r in runs)
     cpu = statistics.median(r[1] for r in runs)
     threads = numba.get_num_threads()
+    steps = n * int(round(c.duration_s / v.dynamic_dt_s))
     rows.append(goal("dynamic batch of 100, 45 min", wall, 2.0,
-                     note=f"(process CPU {cpu:.2f} s on {threads} threads: {cpu / threads:.2f} s if the cores were free)"))
+                     note=f"(process CPU {cpu:.2f} s on {threads} threads: {cpu / threads:.2f} s if the cores were free; "
+                          f"{cpu / steps * 1e9:.0f} ns CPU per step, {steps / 1e6:.0f} M steps)"))
+    rows[-1]["cpu_s"] = cpu
+    rows[-1]["cpu_ns_per_step"] = cpu / steps * 1e9
 
     # ---- scaling in cycle length (100-1000 s, batch 10) and batch size (10-100, 300 s)
     def cut(seconds):
@@ -60,14 +64,14 @@ def main() -> list[dict]:
     # before: the identical kernel as a plain Python loop, on the first 60 s
     short = Cycle(c.name, c.time_s[:601], c.speed_mps[:601], c.grade[:601])
     t = time.perf_counter()
-    _run_python(dynamic, v, short)
+    _run_python(dynamic, kernel, v, short)
     py_45 = (time.perf_counter() - t) * c.duration_s / short.duration_s
     rows.append(report("dynamic single as plain Python (extrapolated)", py_45, None,
                        speedup_of_numba=round(py_45 / single, 1)))
     return rows
 
 
-def _run_python(dynamic, vehicle, cycle):
+def _run_python(dynamic, kernel, vehicle, cycle):
     """Call the kernel's Python source once (no numba) with the same inputs simulate_dynamic builds."""
     dt = vehicle.dynamic_dt_s
     n_sub = int(round((cycle.time_s[1] - cycle.time_s[0]) / dt))
@@ -81,10 +85,9 @@ def _run_python(dynamic, vehicle, cycle):
     b = vehicle.battery
     ts, tt, tz = emap.kernel_arrays()
     out = np.zeros((n_out, len(dynamic.SIGNALS)))
-    dynamic._run_one.py_func(P[0], v_ref, a_ref, cycle.grade[idx], dt, n_sub, tc.speed_ratio, tc.torque_ratio,
-                             tc.capacity_factor, b.ocv_soc_pct, b.ocv_cell_V, b.r_temperature_C, b.r_soc_pct,
-                             b.r_cell_mOhm, ts, tt, tz, False, out)
-
+    tab = kernel.tables(tc.speed_ratio, tc.torque_ratio, tc.capacity_factor, b.ocv_soc_pct, b.ocv_cell_V,
+                        b.r_temperature_C, b.r_soc_pct, b.r_cell_mOhm, ts, tt, tz, False)
+    kernel._run_one.py_func(P[0], v_ref, a_ref, cycle.grade[idx], dt, n_sub, tab, out, np.zeros(len(dynamic.SIGNALS)))
 
 if __name__ == "__main__":
     save(main(), "bench_dynamic")

@@ -24,6 +24,7 @@ from __future__ import annotations
 import numpy as np
 from rigenergy.numerics.jit import jitable
 
+from rigenergy.numerics.interp import interp
 from rigenergy.numerics.select import select
 
 _EPS = 1e-9
@@ -78,8 +79,8 @@ def torques_Nm(w_pump, w_turbine, phi_tab, psi_tab, xi_tab, rho_d5):
     """(T_pump, T_turbine) for non-negative speeds; ``rho_d5`` = fluid density * diameter^5."""
     forward = w_turbine <= w_pump
     ratio = select(forward, w_turbine / np.maximum(w_pump, _EPS), w_pump / np.maximum(w_turbine, _EPS))
-    xi = np.interp(ratio, phi_tab, xi_tab)
-    psi = np.interp(ratio, phi_tab, psi_tab)
+    xi = interp(ratio, phi_tab, xi_tab)
+    psi = interp(ratio, phi_tab, psi_tab)
     t_pump = select(forward, xi * rho_d5 * w_pump * w_pump, -xi * rho_d5 * w_turbine * w_turbine)
     t_turb = select(forward, psi * t_pump, t_pump)
     return t_pump, t_turb

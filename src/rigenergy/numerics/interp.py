@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from rigenergy.numerics.jit import jitable
+from rigenergy.numerics.jit import jitable, on_register
 
 
 def bilinear(x_grid: np.ndarray, y_grid: np.ndarray, z: np.ndarray, x, y) -> np.ndarray:
@@ -66,3 +66,27 @@ def interp_scalar(x, xp, fp):
         if np.isnan(res) and fp[j] == fp[j + 1]:
             res = fp[j] * 1.0
     return res
+
+
+def interp(x, xp, fp):
+    """``np.interp(x, xp, fp)`` in component functions that the compiled kernels share: inside a
+    kernel, a float ``x`` goes to :func:`interp_scalar` (the same bits without numba's two heap
+    allocations per call); arrays, and all uncompiled use, to ``np.interp`` itself."""
+    return np.interp(x, xp, fp)
+
+
+@on_register
+def _install_interp_overload() -> None:
+    from numba import types
+    from numba.extending import overload
+
+    @overload(interp, inline="always")
+    def _interp_overload(x, xp, fp):
+        if isinstance(x, types.Float):
+            def scalar(x, xp, fp):
+                return interp_scalar(x, xp, fp)
+            return scalar
+
+        def array(x, xp, fp):
+            return np.interp(x, xp, fp)
+        return array
