@@ -172,3 +172,34 @@ def test_uneven_torque_split_refused(boomer):
     c = Cycle("flat", np.array([0.0, 10.0, 20.0]), np.array([0.0, 1.0, 1.0]), np.zeros(3))
     with pytest.raises(SimulationError, match="equally"):
         simulate_dynamic(axle, c)
+
+
+def test_batch_rows_equal_single_runs_bit_for_bit(boomer):
+    # the kernel runs the rows of a batch in parallel, each with its own buffer of interval sums; an
+    # odd batch (the threads get unequal shares) must give every series of every row exactly as a
+    # run of that row alone: a shared or unreset buffer, or a row run twice, would not
+    c = load_cycle(ROOT / "config/cycles/track_shuttle.csv")
+    masses = np.array([11000.0, 12600.0, 14500.0])
+    batch = simulate_dynamic(batched(boomer, {"mass_kg": masses})[0], c, batch=3).series
+    for i, m in enumerate(masses):
+        single = simulate_dynamic(with_values(boomer, {"mass_kg": m}), c).series
+        for k, a in single.items():
+            assert np.array_equal(batch[k][i], a), (i, k)
+
+
+def test_compiled_scalar_interp_is_numpys_interp_bit_for_bit():
+    # the kernel's table lookups (numerics.interp.interp on a float inside compiled code) must give
+    # numpy's np.interp bits: on knots, between them, beyond both ends, at NaN, on a non-uniform grid
+    import numba
+
+    from rigenergy.numerics import jit
+    from rigenergy.numerics.interp import interp
+
+    jit.register()
+    lookup = numba.njit(lambda x, xp, fp: interp(x, xp, fp))
+    xp = np.array([0.0, 0.1, 0.25, 0.3, 0.7, 0.85, 1.0])
+    fp = np.array([2.1, 1.9, 1.45, 1.3, 1.02, 1.0, 1.0]) * np.pi
+    rng = np.random.default_rng(7)
+    xs = np.concatenate([xp, rng.uniform(-0.2, 1.2, 500), [np.nextafter(0.3, 1.0), np.nextafter(0.3, 0.0), np.nan]])
+    got = np.array([lookup(float(x), xp, fp) for x in xs])
+    assert np.array_equal(got, np.interp(xs, xp, fp), equal_nan=True)
