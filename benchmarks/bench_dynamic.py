@@ -6,7 +6,10 @@ kernel as plain Python (its uncompiled ``py_func``) on the first 60 s, extrapola
 
 from __future__ import annotations
 
+import os
 import statistics
+import subprocess
+import sys
 import time
 
 import numpy as np
@@ -17,7 +20,7 @@ from _common import ROOT, cpu_time, exponent, goal, interleaved, median_time, re
 def main() -> list[dict]:
     import numba
 
-    from rigenergy.simulation import dynamic, dynamic_kernel as kernel
+    from rigenergy.simulation import dynamic
     from rigenergy.simulation.cycle import Cycle, load_cycle
     from rigenergy.parameters.vehicle import batched, load_vehicle
 
@@ -61,14 +64,33 @@ def main() -> list[dict]:
     rows.append(goal("dynamic scaling exponent in batch size (10-100, 300 s)",
                      exponent(sizes, [statistics.median(tb[s]) for s in sizes]), 1.05, unit=""))
 
-    # before: the identical kernel as a plain Python loop, on the first 60 s
-    short = Cycle(c.name, c.time_s[:601], c.speed_mps[:601], c.grade[:601])
-    t = time.perf_counter()
-    _run_python(dynamic, kernel, v, short)
-    py_45 = (time.perf_counter() - t) * c.duration_s / short.duration_s
+    # before: the identical kernel as a plain Python loop (numba disabled: a child process with
+    # NUMBA_DISABLE_JIT=1, else the step functions the loop calls would run compiled), first 60 s
+    code = ("import sys, time; sys.path.insert(0, %r); import bench_dynamic as b; "
+            "print(b._time_python(60.0))" % str(ROOT / "benchmarks"))
+    env = dict(os.environ, NUMBA_DISABLE_JIT="1")
+    py_60 = float(subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True,
+                                 check=True).stdout.split()[-1])
+    py_45 = py_60 * c.duration_s / 60.0
     rows.append(report("dynamic single as plain Python (extrapolated)", py_45, None,
                        speedup_of_numba=round(py_45 / single, 1)))
     return rows
+
+
+def _time_python(seconds: float) -> float:
+    """Seconds of the kernel's Python source on the first ``seconds`` of the boomer duty (run with
+    NUMBA_DISABLE_JIT=1)."""
+    from rigenergy.simulation import dynamic, dynamic_kernel as kernel
+    from rigenergy.simulation.cycle import Cycle, load_cycle
+    from rigenergy.parameters.vehicle import load_vehicle
+
+    v = load_vehicle(ROOT / "config/vehicles/boomer.yaml")
+    c = load_cycle(ROOT / "config/cycles/boomer_ramp.yaml")
+    k = int(round(seconds / (c.time_s[1] - c.time_s[0]))) + 1
+    short = Cycle(c.name, c.time_s[:k], c.speed_mps[:k], c.grade[:k])
+    t = time.perf_counter()
+    _run_python(dynamic, kernel, v, short)
+    return time.perf_counter() - t
 
 
 def _run_python(dynamic, kernel, vehicle, cycle):
@@ -87,7 +109,7 @@ def _run_python(dynamic, kernel, vehicle, cycle):
     out = np.zeros((n_out, len(dynamic.SIGNALS)))
     tab = kernel.tables(tc.speed_ratio, tc.torque_ratio, tc.capacity_factor, b.ocv_soc_pct, b.ocv_cell_V,
                         b.r_temperature_C, b.r_soc_pct, b.r_cell_mOhm, ts, tt, tz, False)
-    kernel._run_one.py_func(P[0], v_ref, a_ref, cycle.grade[idx], dt, n_sub, tab, out, np.zeros(len(dynamic.SIGNALS)))
+    getattr(kernel._run_one, "py_func", kernel._run_one)(P[0], v_ref, a_ref, cycle.grade[idx], dt, n_sub, tab, out, np.zeros(len(dynamic.SIGNALS)))
 
 if __name__ == "__main__":
     save(main(), "bench_dynamic")
