@@ -24,9 +24,10 @@ torque converter's lockup clutch is open), the driver's integral, SOC and the cl
   vehicle and wheel inertia terms, the pump side's to the driveline inertia.
 - Torque split between motors is equal (a configured uneven split is refused here).
 
-The time loop runs in a compiled numba kernel (:mod:`rigenergy.simulation.dynamic_kernel`) (the speed targets in benchmarks/README.md, 2 s for 45 minutes and 10 s
-for a batch of 100, are out of reach of a Python loop: benchmarks/bench_dynamic.py prints the
-before/after); it calls the same component functions the quasi-static model uses, compiled.
+The time loop runs in a compiled numba kernel (:mod:`rigenergy.simulation.dynamic_kernel`; the
+speed targets of issue 17, a batch of 100 over 45 minutes in 2 s, are out of reach of a Python loop:
+benchmarks/bench_dynamic.py prints the before/after); it calls the same component functions the
+quasi-static model uses, compiled.
 Outputs are averaged over output intervals (the cycle's sample interval by default), so the
 energies of the ledger are exact sums of the step energies.
 """
