@@ -4,11 +4,11 @@ One step of one parameter set is :func:`_step` (driver, vehicle controller, driv
 accumulation of the output interval's sums, integration, clutch), inlined into the time loop of
 :func:`_run_one`; :func:`run_batch` runs the rows of a batch in parallel (``prange``) over the cores.
 
-What a step costs (measured 2026-12-18, CPU time per step, same process, see docs/model.md): the
-arithmetic is about 60 ns; before, each step also paid numba's reference counting of the 18 arrays
-handed to the inlined step functions (an atomic increment and decrement per array and step, about
-5x the arithmetic) and two heap allocations per open-converter step (numba's scalar ``np.interp``
-in the converter's torques, now :func:`rigenergy.numerics.interp.interp`). The time loop is
+What a step costs (measured 2026-12-18, CPU time per step, one thread, see docs/model.md): now
+about 70 ns, before about 185 ns, most of the difference numba's reference counting of the 18
+arrays handed to the inlined step functions (an atomic increment and decrement per array and
+step) and two heap allocations per open-converter step (numba's scalar ``np.interp`` in the
+converter's torques, now :func:`rigenergy.numerics.interp.interp`). The time loop is
 therefore compiled with ``_nrt=False`` (no reference counting; it allocates nothing: the sums'
 buffer comes from :func:`run_batch`). Per-run constants (masses, the RC decay, the gear ratio) are
 computed once per parameter set (:func:`_constants`) with the expressions the step used, and the
@@ -421,7 +421,7 @@ def _run_one(p, v_ref, a_ref, grade, dt, n_sub, tab, out, acc):
     """One parameter set over the cycle (``out``: one row per output interval of ``n_sub`` steps;
     ``acc``: zeros, the interval's sums). Compiled without numba's reference counting (``_nrt=False``:
     it allocates nothing): with it, every array handed to the inlined step is incref'd and decref'd
-    per step, 36 atomic operations that cost more than the step's arithmetic."""
+    per step, 36 atomic operations."""
     (tc_phi, tc_psi, tc_xi, ocv_soc, ocv_cell, r_temp, r_soc, r_grid, r_temp_i, r_soc_i, ts, tt, tz, tsi, tti,
      has_table) = tab
     c = _constants(p, dt)
