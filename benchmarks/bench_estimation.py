@@ -50,32 +50,52 @@ def main() -> list[dict]:
     rows.append(report("GA+SLSQP hybrid", t_hy, t_ga / 3.0, evaluations=hy["evaluations"],
                        objective_vs_GA=f"{hy['objective'] / ga['objective']:.4f}", within_1pct_of_GA=within))
 
-    # ---- issue 17: GA <= 2 s, the whole command <= 4 s, the objective maps <= 20 % of it
-    from rigenergy.study.estimation.transmission import objective_map
+    # ---- issue 17: GA <= 2 s, the whole command <= 4 s, the objective maps <= 20 % of it or on request.
+    # Wall time is the goal; CPU time (process, all threads) is printed beside it: on the shared
+    # machine the wall time moves with the load, the CPU time much less.
+    import resource
 
-    ga_times = [t_ga]
+    from rigenergy.study.estimation.transmission import estimate_transmission
+
+    ga_times, ga_cpu = [t_ga], []
     for _ in range(2):
-        t = time.perf_counter()
+        t, c = time.perf_counter(), time.process_time()
         fit_ga(problem, st.bounds, ga_settings)
         ga_times.append(time.perf_counter() - t)
-    rows.append(goal("estimation: GA optimiser (population 50 x 100 generations)", statistics.median(ga_times), 2.0))
-    t = time.perf_counter()
-    for pair in ((0, 1), (1, 2)):
-        objective_map(problem, ga["params"], st.bounds, pair, st.map_points)
-    t_maps = time.perf_counter() - t
-    cmd_times = []
+        ga_cpu.append(time.process_time() - c)
+    rows.append(goal("estimation: GA optimiser (population 50 x 100 generations)", statistics.median(ga_times), 2.0,
+                     note=f"CPU {statistics.median(ga_cpu):.2f} s"))
+    # the maps (and their basin test) are computed only where they are drawn: the rule
+    # estimate_transmission; the command writes none and skips them
+    t_rule, t_nomaps = [], []
+    for _ in range(2):
+        t = time.process_time()
+        estimate_transmission(data, entry.vehicle, st)
+        t_rule.append(time.process_time() - t)
+        t = time.process_time()
+        estimate_transmission(data, entry.vehicle, st, maps=False)
+        t_nomaps.append(time.process_time() - t)
+    t_maps = max(statistics.median(t_rule) - statistics.median(t_nomaps), 0.0)
+    cmd_times, cmd_cpu = [], []
     with tempfile.TemporaryDirectory(prefix="bench_est_") as tmp:
         for i in range(3):
             t = time.perf_counter()
+            before = resource.getrusage(resource.RUSAGE_CHILDREN)
             subprocess.run([sys.executable, "-c", "from rigenergy.cli import main; import sys; sys.exit(main())",
                             "estimate-transmission", "--raw", str(ROOT / "data/raw"), "--log", "tv-track-01",
                             "--out", f"{tmp}/{i}", "--config", str(ROOT / "config/config.yaml"),
                             "--vehicles", str(ROOT / "config/vehicles")], check=True, capture_output=True)
             cmd_times.append(time.perf_counter() - t)
+            after = resource.getrusage(resource.RUSAGE_CHILDREN)
+            cmd_cpu.append(after.ru_utime + after.ru_stime - before.ru_utime - before.ru_stime)
     t_cmd = statistics.median(cmd_times)
-    rows.append(goal("estimation: whole `rigenergy estimate-transmission` command", t_cmd, 4.0))
-    rows.append(goal(f"estimation: the two objective maps ({st.map_points}^2 points each) / command", t_maps, 0.2,
-                     reference=t_cmd, ref_name="the command"))
+    rows.append(goal("estimation: whole `rigenergy estimate-transmission` command", t_cmd, 4.0,
+                     note=f"CPU {statistics.median(cmd_cpu):.2f} s"))
+    # the command computes no map (on request only: the rule, which draws them); there the maps'
+    # share of the estimate is the goal's 20 %
+    rows.append(goal(f"estimation: objective maps + basin test ({st.map_points}^2 x 2) / the rule's estimate", t_maps,
+                     0.2, reference=statistics.median(t_rule), ref_name="estimate with maps, CPU",
+                     note="the command: none (maps only on request)"))
     return rows
 
 

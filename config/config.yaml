@@ -107,6 +107,19 @@ estimation:
   substeps: 20                  # integration substeps per 100 ms sample (5 ms)
   min_interval_samples: 5       # shorter open-clutch intervals are not used
   map_points: 31                # objective map resolution per axis
+  jackknife_groups: 8           # model error: delete-one-group jackknife over 8 groups of open-clutch intervals
+  model_error: max_lof_cluster  # the reported 95 % interval: the larger of lack-of-fit inflation and the interval sandwich (docs/validation.md; measured by rule estimation_coverage)
+  coverage_in_report: false     # true: the report also runs rule estimation_coverage (~3 min)
+  coverage:                     # rule estimation_coverage: cases of known truth (docs/validation.md)
+    seeds: 10                   # cases per rig
+    seed: 20261218              # seeds every truth draw and every log's noise
+    rigs: [own, variant]
+    scenario: shipped           # the own rig: this scenario's log own_log with the drawn truth
+    own_log: tv-track-01
+    ranges:                     # true values drawn uniformly (nominal 0.8 / 8.0 / 0.05; shipped truth 1.35 / 11.5 / 0.035)
+      inertia_kgm2: [0.9, 1.6]
+      coulomb_friction_Nm: [6.0, 14.0]
+      viscous_friction_Nms_per_rad: [0.025, 0.07]
 
 # Design studies (workflow/rules/design.smk, docs/design.md): the boomer's powertrain designed
 # from the test vehicle's parameters [T 3.4-3.9, 4.4, 4.5]. [T x] = thesis, [A] = assumption of

@@ -127,6 +127,90 @@ def test_uncertainty_is_sane(tv, cleaned):
     assert u["lag1_autocorrelation"] > 0
 
 
+def test_objective_summed_in_the_kernel_equals_the_residuals_mean_square(tv, cleaned):
+    """The GA's path (squared errors summed in the kernel) against the residual path (simulated
+    series, masked in numpy): the same objective, on two logs at once."""
+    data = [transmission_data(cleaned[k], tv, k) for k in ("tv-track-01", "tv-track-02")]
+    prob = TransmissionProblem(data, tv, 20)
+    P = np.array([[1.36, 11.3, 0.037], [0.5, 2.0, 0.2], [3.0, 30.0, 0.0], [1.0, 8.0, 0.05], [2.0, 5.0, 0.1]])
+    r = prob.residuals(P)
+    assert r.shape == (5, sum(d.n_samples for d in data))
+    assert np.allclose(prob.evaluate(P), np.mean(r * r, axis=1), rtol=1e-12, atol=0)
+
+
+def test_model_error_intervals_on_a_linear_model():
+    """Linear least squares, where the jackknife refits are exact: the linearised jackknife equals
+    refitting without each group (numpy lstsq), and the cluster sandwich equals its textbook form;
+    Student's t quantiles against scipy."""
+    from scipy import stats
+
+    from rigenergy.study.estimation.uncertainty import cluster_sandwich, linear_jackknife, t95
+
+    rng = np.random.default_rng(5)
+    n, k = 240, 12
+    x = np.column_stack([np.ones(n), rng.normal(size=n), rng.uniform(size=n)])
+    labels = np.repeat(np.arange(k), n // k)
+    y = x @ [1.0, 2.0, -0.5] + rng.normal(size=n) + 3.0 * rng.normal(size=k)[labels]  # a shared error per block
+    beta = np.linalg.lstsq(x, y, rcond=None)[0]
+    r = x @ beta - y  # residual = model - data, jacobian = x
+    std, shifts = linear_jackknife(x, r, labels, 4)
+    refits = []
+    for grp in np.array_split(np.arange(k), 4):
+        keep = ~np.isin(labels, grp)
+        refits.append(np.linalg.lstsq(x[keep], y[keep], rcond=None)[0])
+    refits = np.array(refits)
+    assert np.allclose(beta + shifts, refits, rtol=1e-9, atol=1e-12)
+    assert np.allclose(std, np.sqrt(3 / 4 * np.sum((refits - refits.mean(0)) ** 2, axis=0)), rtol=1e-9)
+    a_inv = np.linalg.inv(x.T @ x)
+    meat = sum(np.outer(x[labels == i].T @ r[labels == i], x[labels == i].T @ r[labels == i]) for i in range(k))
+    assert np.allclose(cluster_sandwich(x, r, labels), np.sqrt(np.diag(a_inv @ meat @ a_inv) * k / (k - 1)))
+    # the shared block errors make the cluster errors wider than the iid ones
+    iid = np.sqrt(np.diag(a_inv) * np.dot(r, r) / (n - 3))
+    assert cluster_sandwich(x, r, labels)[0] > 1.5 * iid[0]
+    for dof in (1, 3, 7, 11, 25):
+        assert t95(dof) == pytest.approx(stats.t.ppf(0.975, dof), abs=2e-3)
+    assert t95(100) == 1.96 and t95(0) == float("inf")
+
+
+def test_estimate_reports_every_interval_and_skips_maps_on_request(tv, cleaned):
+    from rigenergy.study.estimation.uncertainty import MODEL_ERROR_METHODS
+
+    data = [transmission_data(cleaned["tv-track-01"], tv, "tv-track-01")]
+    rep = estimate_transmission(data, tv, EstimationSettings(methods=("slsqp",), model_error="cluster"), maps=False)
+    assert rep["maps"] == []
+    u = rep["uncertainty"]
+    assert set(u["half_width_95"]) == set(MODEL_ERROR_METHODS) and u["intervals"] == len(data[0].starts)
+    hw = u["half_width_95"]
+    for i, k in enumerate(PARAMETERS):
+        assert rep["std"][k] == pytest.approx(hw["cluster"][i] / 1.96)
+        assert hw["lack_of_fit"][i] == pytest.approx(hw["hessian"][i] * u["lack_of_fit_factor"])
+        assert hw["max_lof_cluster"][i] == max(hw["lack_of_fit"][i], hw["cluster"][i])
+    assert "_jacobian" not in u and "_residuals" not in u
+    with pytest.raises(ConfigError) as exc:
+        EstimationSettings.from_mapping({"model_error": "bootstrap"})
+    assert exc.value.key == "model_error"
+
+
+def test_coverage_settings_and_cases_are_seeded():
+    from rigenergy.study.estimation.evaluation import cases
+    from rigenergy.study.estimation.settings import CoverageSettings
+
+    est = yaml.safe_load((ROOT / "config/config.yaml").read_text(encoding="utf-8"))["estimation"]
+    cs = CoverageSettings.from_mapping(est["coverage"])
+    assert cs.seeds == est["coverage"]["seeds"] and cs.rigs == tuple(est["coverage"]["rigs"])
+    a, b = cases(cs), cases(cs)
+    assert len(a) == cs.seeds * len(cs.rigs)
+    assert all(x[0] == y[0] and np.array_equal(x[1], y[1]) and x[2] == y[2] for x, y in zip(a, b))
+    for _, truth, _ in a:
+        assert all(lo <= v <= hi for v, (lo, hi) in zip(truth, cs.ranges))
+    assert len({round(float(t[0]), 9) for _, t, _ in a}) == len(a)  # drawn, not repeated
+    for bad, key in (({"seed_count": 3}, "seed_count"), ({"rigs": ["pybamm"]}, "rigs"),
+                     ({"ranges": {"inertia_kgm2": [2.0, 1.0]}}, "ranges.inertia_kgm2")):
+        with pytest.raises(ConfigError) as exc:
+            CoverageSettings.from_mapping(bad)
+        assert exc.value.key == key
+
+
 def test_local_minimum_counting():
     x = np.linspace(-2, 2, 41)
     X, Y = np.meshgrid(x, x, indexing="ij")

@@ -19,7 +19,8 @@ FIT_LOGS = _known(EST["fit_logs"], "estimation.fit_logs")
 VALIDATE_LOGS = _known(EST.get("validate_logs", []), "estimation.validate_logs")
 #: How the transmission is estimated (rigenergy.study.estimation.transmission.EstimationSettings), passed
 #: as params so that an edit reruns; the log choice is in the inputs.
-ESTIMATION_SETTINGS = {k: v for k, v in EST.items() if k not in ("fit_logs", "validate_logs", "vehicle_log")}
+ESTIMATION_SETTINGS = {k: v for k, v in EST.items()
+                       if k not in ("fit_logs", "validate_logs", "vehicle_log", "coverage", "coverage_in_report")}
 
 
 def validation_targets():
@@ -32,6 +33,8 @@ def validation_targets():
                 "results/figures/transmission_objective_map.png", "results/figures/transmission_speed_fit.png"]
         out += [f"results/validation/torque_converter/{i}.json" for i in TC_LOGS]
         out += [f"results/figures/torque_converter_{i}.png" for i in TC_LOGS]
+    if EST.get("coverage_in_report"):
+        out += ["results/estimation/coverage.json"]
     return out
 
 
@@ -81,6 +84,27 @@ rule estimate_transmission:
         "results/benchmarks/estimate_transmission.tsv"
     script:
         "../scripts/estimate_transmission.py"
+
+
+rule estimation_coverage:
+    """Coverage of the estimate's 95 % intervals on rig logs of known, drawn truth (own and variant
+    rig, estimation.coverage; about 3 min on 2 cores; part of the report only with
+    estimation.coverage_in_report: true)."""
+    input:
+        scenarios="config/rig/scenarios.yaml",
+        vehicles=sorted(str(p) for p in Path("config/vehicles").glob("*.yaml")),
+        code=library_modules("study.estimation.evaluation", "io.rule"),
+    output:
+        "results/estimation/coverage.json",
+    params:
+        settings={k: v for k, v in EST.items() if k not in ("fit_logs", "validate_logs", "vehicle_log")},
+        vehicles_dir="config/vehicles",
+    log:
+        "results/logs/estimation_coverage.log",
+    benchmark:
+        "results/benchmarks/estimation_coverage.tsv"
+    script:
+        "../scripts/estimation_coverage.py"
 
 
 rule validate_torque_converter:

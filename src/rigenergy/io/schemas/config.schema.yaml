@@ -182,6 +182,30 @@ properties:
       substeps: {type: integer, minimum: 1}
       min_interval_samples: {type: integer, minimum: 2}
       map_points: {type: integer, minimum: 3}
+      jackknife_groups: {type: integer, minimum: 0, description: "groups of open-clutch intervals of the jackknife (model-error uncertainty)"}
+      jackknife_refits: {type: boolean, default: false, description: "also the jackknife by SLSQP refits (uncertainty.jackknife; about 1 s)"}
+      model_error:
+        enum: [hessian, lack_of_fit, cluster, jackknife, max_lof_jackknife, max_lof_cluster]
+        description: "the reported 95 % interval (docs/validation.md; measured by rule estimation_coverage)"
+      coverage_in_report: {type: boolean, default: false, description: "run rule estimation_coverage (about 3 min) as part of the report"}
+      coverage:
+        type: object
+        additionalProperties: false
+        description: "rule estimation_coverage: cases of known truth on the own and the variant rig"
+        properties:
+          seeds: {type: integer, minimum: 1, description: "cases per rig"}
+          seed: {type: integer, minimum: 0, description: "seeds every truth draw and every log's noise"}
+          rigs: {type: array, items: {enum: [own, variant]}, minItems: 1}
+          scenario: {type: string, description: "the own rig's scenario (config/rig/scenarios.yaml)"}
+          own_log: {type: string, description: "the own rig's log of that scenario"}
+          ranges:
+            type: object
+            additionalProperties: false
+            description: "true values drawn uniformly in [low, high]"
+            properties:
+              inertia_kgm2: {$ref: "#/$defs/bound"}
+              coulomb_friction_Nm: {$ref: "#/$defs/bound"}
+              viscous_friction_Nms_per_rad: {$ref: "#/$defs/bound"}
 
   design:
     type: object

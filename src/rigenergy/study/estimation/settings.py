@@ -33,8 +33,9 @@ class SLSQPSettings:
 
 #: The methods :func:`estimate_transmission` compares (hybrid = a small GA, then SLSQP).
 METHODS = ("ga", "slsqp", "hybrid")
-#: Keys of config['estimation'] that choose the logs, not how they are fitted (ignored here).
-LOG_KEYS = ("fit_logs", "validate_logs", "vehicle_log")
+#: Keys of config['estimation'] that choose the logs or the coverage evaluation, not how they are
+#: fitted (ignored here; the coverage block is :class:`CoverageSettings`).
+LOG_KEYS = ("fit_logs", "validate_logs", "vehicle_log", "coverage", "coverage_in_report")
 
 
 @dataclass(frozen=True)
@@ -49,7 +50,9 @@ class EstimationSettings:
     min_interval_samples: int = 5
     map_points: int = 31
     methods: tuple = METHODS
-    jackknife_groups: int = 8  # model-error uncertainty: refits leaving out one group of intervals (0: off)
+    jackknife_groups: int = 8  # model-error uncertainty: groups of intervals of the jackknife
+    jackknife_refits: bool = False  # also the jackknife by SLSQP refits (``uncertainty.jackknife``; slow)
+    model_error: str = "max_lof_cluster"  # the reported interval (uncertainty.MODEL_ERROR_METHODS)
 
     @classmethod
     def from_mapping(cls, mapping: Mapping[str, Any] | None,
@@ -81,8 +84,54 @@ class EstimationSettings:
         for m in methods:
             if m not in METHODS:
                 raise ConfigError(where, f"unknown method {m!r}; allowed: {', '.join(METHODS)}", key="methods")
+        from rigenergy.study.estimation.uncertainty import MODEL_ERROR_METHODS
+
+        model_error = d.get("model_error", cls.model_error)
+        if model_error not in MODEL_ERROR_METHODS:
+            raise ConfigError(where, f"unknown model_error {model_error!r}; allowed: {', '.join(MODEL_ERROR_METHODS)}",
+                              key="model_error")
         return cls(bounds=bounds, ga=GASettings(**d.get("ga", {})), slsqp=SLSQPSettings(**sl),
                    hybrid_ga=GASettings(**d.get("hybrid_ga", {"pop_size": 20, "n_gen": 8})),
                    substeps=d.get("substeps", 20), min_interval_samples=d.get("min_interval_samples", 5),
                    map_points=d.get("map_points", 31), methods=methods,
-                   jackknife_groups=d.get("jackknife_groups", 8))
+                   jackknife_groups=d.get("jackknife_groups", 8), jackknife_refits=bool(d.get("jackknife_refits", False)),
+                   model_error=model_error)
+
+
+#: The rigs the coverage evaluation can run on (docs/validation.md).
+COVERAGE_RIGS = ("own", "variant")
+
+
+@dataclass(frozen=True)
+class CoverageSettings:
+    """The coverage evaluation of the estimate's 95 % intervals (config ``estimation.coverage``):
+    ``seeds`` cases per rig, each with true parameters drawn uniformly in ``ranges`` and the log's
+    noise seeded, all from ``seed``."""
+
+    seeds: int = 10
+    seed: int = 20261218
+    rigs: tuple = COVERAGE_RIGS
+    scenario: str = "shipped"          # the own rig's scenario (config/rig/scenarios.yaml) ...
+    own_log: str = "tv-track-01"       # ... and its log; the variant rig's log is va-deep
+    ranges: tuple = ((0.9, 1.6), (6.0, 14.0), (0.025, 0.07))  # per PARAMETERS, around the nominal
+
+    @classmethod
+    def from_mapping(cls, mapping: Mapping[str, Any] | None,
+                     where: str = "config estimation.coverage") -> "CoverageSettings":
+        d = dict(mapping or {})
+        check_keys(d, [f.name for f in fields(cls)], where)
+        r = d.get("ranges", {})
+        check_keys(r, PARAMETERS, where, "ranges.")
+        ranges = tuple(tuple(float(x) for x in r.get(k, default)) for k, default in zip(PARAMETERS, cls.ranges))
+        for k, (lo, hi) in zip(PARAMETERS, ranges):
+            if not 0.0 <= lo <= hi:
+                raise ConfigError(where, f"expected 0 <= low <= high, got [{lo}, {hi}]", key=f"ranges.{k}")
+        rigs = tuple(d.get("rigs", COVERAGE_RIGS))
+        for rg in rigs:
+            if rg not in COVERAGE_RIGS:
+                raise ConfigError(where, f"unknown rig {rg!r}; allowed: {', '.join(COVERAGE_RIGS)}", key="rigs")
+        if int(d.get("seeds", cls.seeds)) < 1:
+            raise ConfigError(where, "expected at least 1 seed", key="seeds")
+        return cls(seeds=int(d.get("seeds", cls.seeds)), seed=int(d.get("seed", cls.seed)), rigs=rigs,
+                   scenario=str(d.get("scenario", cls.scenario)), own_log=str(d.get("own_log", cls.own_log)),
+                   ranges=ranges)

@@ -19,8 +19,6 @@ from rigenergy.errors import ConfigError
 from rigenergy.io.config import read_yaml
 from rigenergy.io.files import write_json
 from rigenergy.parameters.vehicle import load_vehicle
-from rigenergy.plotting.style import save_figure
-from rigenergy.study.estimation.figures import convergence_figure, objective_map_figure, speed_fit_figure
 from rigenergy.study.estimation.settings import EstimationSettings
 from rigenergy.study.estimation.transmission import (PARAMETERS, TransmissionProblem,
                                                      estimate_transmission, transmission_data)
@@ -45,6 +43,10 @@ def estimation_stage(fit_tables: dict, validate_tables: dict, vehicle_path, sett
     """``fit_tables``/``validate_tables``: log id -> cleaned table path. ``settings``: config['estimation']
     (:meth:`EstimationSettings.from_mapping`). ``figures``: name -> path for 'convergence', 'map'
     and 'speed_fit'."""
+    # matplotlib only where figures are drawn (the command estimate-transmission draws none)
+    from rigenergy.plotting.style import save_figure
+    from rigenergy.study.estimation.figures import convergence_figure, objective_map_figure, speed_fit_figure
+
     vehicle = load_vehicle(vehicle_path)
     st = EstimationSettings.from_mapping(settings)
     fit = [transmission_data(pd.read_parquet(p), vehicle, lid, st.min_interval_samples) for lid, p in fit_tables.items()]
@@ -81,7 +83,7 @@ def estimate_from_raw(raw_dir, log_id: str, method: str, out_dir, config_path="c
     table, _ = clean_log(read_log(entry.file), entry.vehicle, IngestSettings.from_mapping(cfg.get("ingest")))
     st = EstimationSettings.from_mapping(cfg.get("estimation"))
     data = [transmission_data(table, entry.vehicle, log_id, st.min_interval_samples)]
-    report = estimate_transmission(data, entry.vehicle, st, methods=(method,))
+    report = estimate_transmission(data, entry.vehicle, st, methods=(method,), maps=False)  # no map is written
     run = report["runs"][0] if method != "slsqp" else min(report["runs"], key=lambda r: r["objective"])
     out = {"log": log_id, "method": report["best_method"], "n_samples": report["n_samples"],
            "objective": report["objective"], "rms_rpm": report["rms_rpm"],

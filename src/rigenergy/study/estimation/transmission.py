@@ -42,6 +42,8 @@ from rigenergy.parameters.vehicle import Vehicle
 from rigenergy.numerics import jit
 from rigenergy.numerics.grid import local_minima_mask
 from rigenergy.study.estimation.settings import PARAMETERS, EstimationSettings, GASettings, SLSQPSettings
+from rigenergy.study.estimation.uncertainty import (interval_labels, lag1_autocorrelation,  # noqa: F401 (API)
+                                                    model_error, speed_noise_radps)
 from rigenergy.progress import progress
 
 jit.register()  # the kernel below calls component functions compiled (numerics.jit)
@@ -118,11 +120,12 @@ def transmission_data(table, vehicle: Vehicle, log_id: str = "", min_samples: in
 
 
 @numba.njit(cache=True, inline="always")
-def _substep(w, j, tc, nu, torque, w_t, h, xi_uniform, rho_d5):
-    """One integration substep of the pump speed (open converter, friction, inertia)."""
+def _substep(w, h_j, tc, nu, torque, w_t, xi_uniform, rho_d5):
+    """One explicit-Euler substep of the pump speed (open converter, friction, inertia);
+    ``h_j`` = substep / (J + J_rotor), divided once per parameter row, not per substep."""
     t_pump = tcm.pump_torque_uniform_Nm(w, w_t, xi_uniform, rho_d5)
     t_fric = tc + nu * w if w > 0.0 else 0.0
-    w = w + h * (torque - t_fric - t_pump) / j
+    w = w + h_j * (torque - t_fric - t_pump)
     if w < 0.0:
         w = 0.0
     return w
@@ -140,8 +143,13 @@ def turbine_radps(table, vehicle: Vehicle) -> np.ndarray:
 
 
 @numba.njit(parallel=True, cache=True)
-def _simulate(P, rotor_j, torque, w_t, w0, starts, lengths, n_sub, dt, xi_uniform, rho_d5, out):
+def _simulate(P, rotor_j, torque, w_t, w0, starts, lengths, n_sub, dt, xi_uniform, rho_d5, measured, out):
     """Pump speed as 100 ms means for every parameter row of P = (J, T_c, nu).
+
+    ``measured`` empty: ``out`` (B, n_time) receives the simulated means. ``measured`` the motor
+    speed (rad/s): ``out`` (B, 1) receives the sum of squared errors over the objective's samples
+    (every open sample after an interval's first) -- the GA's and the maps' path: no (B, n_time)
+    array is written and masked again.
 
     Four rows are integrated side by side in one thread (their substeps are independent chains,
     so the processor overlaps them); each row's arithmetic is the same as alone. The last group
@@ -151,12 +159,18 @@ def _simulate(P, rotor_j, torque, w_t, w0, starts, lengths, n_sub, dt, xi_unifor
     1.3657 to 1.3692 on tv-track-01, truth 1.35: the hold is not the cause of the bias.)"""
     h = dt / n_sub
     n_b = P.shape[0]
+    sse = measured.shape[0] > 0
     for g in numba.prange((n_b + 3) // 4):
         b0 = 4 * g
         b1 = min(b0 + 1, n_b - 1)
         b2 = min(b0 + 2, n_b - 1)
         b3 = min(b0 + 3, n_b - 1)
-        j0, j1, j2, j3 = P[b0, 0] + rotor_j, P[b1, 0] + rotor_j, P[b2, 0] + rotor_j, P[b3, 0] + rotor_j
+        ha, hb = h / (P[b0, 0] + rotor_j), h / (P[b1, 0] + rotor_j)
+        hc, hd = h / (P[b2, 0] + rotor_j), h / (P[b3, 0] + rotor_j)
+        ea = 0.0
+        eb = 0.0
+        ec = 0.0
+        ed = 0.0
         for s in range(starts.shape[0]):
             wa = max(w0[s], 0.0)  # measured speeds can be slightly negative (noise): the pump does not turn back
             wb = wa
@@ -174,14 +188,27 @@ def _simulate(P, rotor_j, torque, w_t, w0, starts, lengths, n_sub, dt, xi_unifor
                     acc_b += wb
                     acc_c += wc
                     acc_d += wd
-                    wa = _substep(wa, j0, P[b0, 1], P[b0, 2], tq, wt, h, xi_uniform, rho_d5)
-                    wb = _substep(wb, j1, P[b1, 1], P[b1, 2], tq, wt, h, xi_uniform, rho_d5)
-                    wc = _substep(wc, j2, P[b2, 1], P[b2, 2], tq, wt, h, xi_uniform, rho_d5)
-                    wd = _substep(wd, j3, P[b3, 1], P[b3, 2], tq, wt, h, xi_uniform, rho_d5)
-                out[b0, k] = acc_a / n_sub
-                out[b1, k] = acc_b / n_sub
-                out[b2, k] = acc_c / n_sub
-                out[b3, k] = acc_d / n_sub
+                    wa = _substep(wa, ha, P[b0, 1], P[b0, 2], tq, wt, xi_uniform, rho_d5)
+                    wb = _substep(wb, hb, P[b1, 1], P[b1, 2], tq, wt, xi_uniform, rho_d5)
+                    wc = _substep(wc, hc, P[b2, 1], P[b2, 2], tq, wt, xi_uniform, rho_d5)
+                    wd = _substep(wd, hd, P[b3, 1], P[b3, 2], tq, wt, xi_uniform, rho_d5)
+                if sse:
+                    if k > starts[s]:
+                        m = measured[k]
+                        ea += (acc_a / n_sub - m) ** 2
+                        eb += (acc_b / n_sub - m) ** 2
+                        ec += (acc_c / n_sub - m) ** 2
+                        ed += (acc_d / n_sub - m) ** 2
+                else:
+                    out[b0, k] = acc_a / n_sub
+                    out[b1, k] = acc_b / n_sub
+                    out[b2, k] = acc_c / n_sub
+                    out[b3, k] = acc_d / n_sub
+        if sse:
+            out[b0, 0] = ea
+            out[b1, 0] = eb
+            out[b2, 0] = ec
+            out[b3, 0] = ed
 
 
 class TransmissionProblem:
@@ -204,26 +231,31 @@ class TransmissionProblem:
                                   "clutch open, motor torque, motor and wheel or vehicle speed logged); nothing to "
                                   "estimate the transmission from")
 
+    def _run(self, d: TransmissionData, P, measured) -> np.ndarray:
+        out = np.zeros((P.shape[0], 1 if measured.size else len(d.time_s)))
+        _simulate(P, self.rotor_j, d.torque_Nm, d.turbine_radps, d.motor_radps[d.starts], d.starts, d.lengths,
+                  self.substeps, d.dt_s, self.xi_uniform, self.rho_d5, measured, out)
+        return out
+
     def simulate(self, P) -> list[np.ndarray]:
+        """Per log, (B, n_time) simulated 100 ms means of the pump speed (rad/s; 0 outside the intervals)."""
         P = np.atleast_2d(np.asarray(P, dtype=float))
-        outs = []
-        for d in self.data:
-            out = np.zeros((P.shape[0], len(d.time_s)))
-            _simulate(P, self.rotor_j, d.torque_Nm, d.turbine_radps, d.motor_radps[d.starts], d.starts, d.lengths,
-                      self.substeps, d.dt_s, self.xi_uniform, self.rho_d5, out)
-            outs.append(out)
-        return outs
+        return [self._run(d, P, np.empty(0)) for d in self.data]
 
     def residuals(self, P) -> np.ndarray:
         """(B, n_samples) simulated minus measured speed, rad/s, over the objective's samples."""
-        parts = [sim[:, d.mask] - d.motor_radps[d.mask] for sim, d in zip(self.simulate(P), self.data)]
+        parts = []
+        for sim, d in zip(self.simulate(P), self.data):
+            m = d.mask
+            parts.append(sim[:, m] - d.motor_radps[m])
         return np.concatenate(parts, axis=1)
 
     def evaluate(self, P) -> np.ndarray:
+        """The objective (mean squared speed error, (rad/s)^2) of every row of P, summed in the kernel."""
         P = np.atleast_2d(np.asarray(P, dtype=float))
         self.evaluations += P.shape[0]
-        r = self.residuals(P)
-        return np.mean(r * r, axis=1)
+        sse = sum(self._run(d, P, d.motor_radps)[:, 0] for d in self.data)
+        return sse / self.n_samples
 
 
 # ----------------------------------------------------------------------------- optimisers
@@ -344,12 +376,6 @@ def fit_hybrid(problem: TransmissionProblem, bounds, ga: GASettings, sl: SLSQPSe
 
 # ----------------------------------------------------------------------------- uncertainty
 
-def lag1_autocorrelation(r: np.ndarray) -> float:
-    r = r - r.mean()
-    den = float(np.dot(r, r))
-    return float(np.dot(r[:-1], r[1:]) / den) if den > 0 else 0.0
-
-
 def uncertainty(problem: TransmissionProblem, theta, rel_step: float = 1e-3) -> dict:
     """Standard errors and correlation from the Gauss-Newton Hessian of the least-squares objective.
 
@@ -384,18 +410,7 @@ def uncertainty(problem: TransmissionProblem, theta, rel_step: float = 1e-3) -> 
     corr = [[float(c) if np.isfinite(c) else None for c in row] for row in corr]
     return {"std": std, "correlation": corr,
             "residual_rms_radps": float(np.sqrt(np.mean(r0 * r0))), "lag1_autocorrelation": rho,
-            "n_samples": int(n), "n_effective": float(n_eff)}
-
-
-def speed_noise_radps(d: TransmissionData) -> float:
-    """White-noise level of the measured motor speed in the open intervals: the MAD of its second
-    differences / sqrt(6) (a smooth speed has small second differences; white noise has 6 sigma^2)."""
-    parts = [np.diff(d.motor_radps[s:s + n], 2) for s, n in zip(d.starts, d.lengths) if n > 3]
-    if not parts:
-        return 0.0
-    x = np.concatenate(parts)
-    x = x[np.isfinite(x)]
-    return float(1.4826 * np.median(np.abs(x - np.median(x))) / np.sqrt(6.0)) if x.size else 0.0
+            "n_samples": int(n), "n_effective": float(n_eff), "_jacobian": jac, "_residuals": r0}
 
 
 def interval_jackknife(data: list[TransmissionData], vehicle: Vehicle, theta, settings: "EstimationSettings") -> dict | None:
@@ -496,10 +511,13 @@ def _row(run: dict) -> dict:
 
 
 def estimate_transmission(fit: list[TransmissionData], vehicle: Vehicle, settings: EstimationSettings,
-                          validate: list[TransmissionData] = (), methods: tuple | None = None) -> dict:
+                          validate: list[TransmissionData] = (), methods: tuple | None = None,
+                          maps: bool = True) -> dict:
     """The Table 4.1 comparison on the ``fit`` logs, the chosen estimate with uncertainties, the
     objective map, and validation on other logs. Wall times are in the runs (not deterministic).
-    ``methods``: those of :data:`METHODS` to compare (default ``settings.methods``)."""
+    ``methods``: those of :data:`METHODS` to compare (default ``settings.methods``). ``maps``: the
+    objective maps and their basin test (``maps`` of the report, [] without; about a third of the
+    time of a GA+SLSQP estimate: the command ``estimate-transmission``, which writes no map, skips them)."""
     methods = settings.methods if methods is None else methods
     problem = TransmissionProblem(list(fit), vehicle, settings.substeps)
     nominal = [float(vehicle.driveline.transmission.inertia_kgm2), float(vehicle.driveline.transmission.coulomb_friction_Nm),
@@ -516,22 +534,24 @@ def estimate_transmission(fit: list[TransmissionData], vehicle: Vehicle, setting
     # polish the best with SLSQP (it is already a local optimum for SLSQP and hybrid runs)
     theta = np.array(best["params"])
     unc = uncertainty(problem, theta)
-    jk = interval_jackknife(list(fit), vehicle, theta, settings)
+    jac, res = unc.pop("_jacobian"), unc.pop("_residuals")
     unc["std_hessian"] = list(unc["std"])
-    unc["jackknife"] = jk
-    # lack of fit: the residual's RMS over the measured speed's white-noise level (robust first
+    # lack of fit: the residual's RMS over the measured speed's white-noise level (robust second
     # differences); a model that fits to the noise has 1, a structural misfit more
     noise = float(np.median([speed_noise_radps(d) for d in fit]))
     lof = max(unc["residual_rms_radps"] / noise, 1.0) if noise > 0 else 1.0
     unc["speed_noise_radps"] = noise
     unc["lack_of_fit_factor"] = lof
-    # the reported error: the larger of the Gauss-Newton error inflated by the lack of fit and
-    # the jackknife spread over groups of intervals (both include the model error, differently)
-    unc["std"] = [max((a or 0.0) * lof, b) if a is not None else None
-                  for a, b in zip(unc["std_hessian"], jk["std"] if jk else [0.0] * 3)]
+    unc.update(model_error(jac, res, interval_labels(fit), unc["std_hessian"], lof, settings.jackknife_groups))
+    unc["jackknife"] = interval_jackknife(list(fit), vehicle, theta, settings) if settings.jackknife_refits else None
+    # the reported error: the method settings.model_error picks (docs/validation.md, measured by
+    # the coverage evaluation), as std = 95 % half-width / 1.96 so that est +- 1.96 std is the interval
+    unc["model_error"] = settings.model_error
+    unc["std"] = [None if h is None else h / 1.96 for h in unc["half_width_95"][settings.model_error]]
     f_nominal = float(problem.evaluate(np.array([nominal]))[0])
-    maps = [objective_map(problem, theta, settings.bounds, pair, settings.map_points) for pair in MAP_PAIRS]
-    for mp, pair in zip(maps, MAP_PAIRS):
+    pairs = MAP_PAIRS if maps else ()
+    maps = [objective_map(problem, theta, settings.bounds, pair, settings.map_points) for pair in pairs]
+    for mp, pair in zip(maps, pairs):
         _basins(mp, problem, theta, settings.bounds, pair)
     validation = []
     for d in validate:
