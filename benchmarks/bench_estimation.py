@@ -91,11 +91,12 @@ def main() -> list[dict]:
     t_cmd = statistics.median(cmd_times)
     rows.append(goal("estimation: whole `rigenergy estimate-transmission` command", t_cmd, 4.0,
                      note=f"CPU {statistics.median(cmd_cpu):.2f} s"))
-    # the command computes no map (on request only: the rule, which draws them); there the maps'
-    # share of the estimate is the goal's 20 %
-    rows.append(goal(f"estimation: objective maps + basin test ({st.map_points}^2 x 2) / the rule's estimate", t_maps,
-                     0.2, reference=statistics.median(t_rule), ref_name="estimate with maps, CPU",
-                     note="the command: none (maps only on request)"))
+    # the command computes no map: they are computed only on request (the rule, which draws them),
+    # which is how the goal "maps <= 20 % of the command or on request" is met; their share of the
+    # rule's estimate is printed for information
+    rows.append(report(f"maps + basin test ({st.map_points}^2 x 2), CPU, in the rule", t_maps, None,
+                       share_of_the_rules_estimate=f"{t_maps / statistics.median(t_rule):.2f}",
+                       in_the_command="none (on request only)"))
     return rows
 
 

@@ -74,3 +74,29 @@ def test_pybamm_bench_logs(tmp_path):
     f = run_raw(tmp_path, tmp_path / "o", vehicles_dir=VEH, figures=False)
     assert f["logs"]["pb-1"]["source"]["kind"] == "bench"
     assert not [e for e in f["effects"] if not e["partial"] and f["verdict"] != "unexplained_residual"]
+
+
+@pytest.mark.slow
+def test_coverage_evaluation_writes_its_documented_keys(tmp_path):
+    """One drawn case on the variant rig through rule estimation_coverage's function: the file has
+    the keys of docs/outputs.md and its counts agree with its own cases."""
+    import json
+
+    from rigenergy.study.estimation.evaluation import coverage
+    from rigenergy.study.estimation.uncertainty import MODEL_ERROR_METHODS
+
+    out = coverage({"coverage": {"seeds": 1, "rigs": ["variant"], "seed": 7}}, tmp_path / "coverage.json",
+                   ROOT / "config/rig/scenarios.yaml", VEH)
+    assert json.loads((tmp_path / "coverage.json").read_text()) == json.loads(json.dumps(out))
+    rig = out["rigs"]["variant"]
+    assert set(rig["methods"]) == set(MODEL_ERROR_METHODS) and rig["cases"] == 1
+    case = out["cases"][0]
+    for i, (k, p) in enumerate(rig["parameters"].items()):
+        assert set(p) == {"cases", "covered", "coverage_pct", "mean_error", "mean_abs_error", "max_abs_error",
+                          "mean_half_width"}
+        lo, hi = out["ranges"][k]
+        assert lo <= case["truth"][k] <= hi
+        hw = case["half_width_95"][out["model_error"]][i]
+        assert p["covered"] == int(abs(case["estimate"][k] - case["truth"][k]) <= hw)
+        assert p["mean_error"] == pytest.approx(case["estimate"][k] / case["truth"][k] - 1)
+    assert abs(case["estimate"]["inertia_kgm2"] / case["truth"]["inertia_kgm2"] - 1) < 0.10
