@@ -109,7 +109,7 @@ estimation:
   map_points: 31                # objective map resolution per axis
   jackknife_groups: 8           # model error: delete-one-group jackknife over 8 groups of open-clutch intervals
   model_error: max_lof_cluster  # the reported 95 % interval: the larger of lack-of-fit inflation and the interval sandwich (docs/validation.md; measured by rule estimation_coverage)
-  coverage_in_report: false     # true: the report also runs rule estimation_coverage (~3 min)
+  coverage_in_report: false     # true: rule all also runs estimation_coverage (~4 min); the HTML report does not show it yet
   coverage:                     # rule estimation_coverage: cases of known truth (docs/validation.md)
     seeds: 10                   # cases per rig
     seed: 20261218              # seeds every truth draw and every log's noise

@@ -88,7 +88,7 @@ rule estimate_transmission:
 
 rule estimation_coverage:
     """Coverage of the estimate's 95 % intervals on rig logs of known, drawn truth (own and variant
-    rig, estimation.coverage; about 3 min on 2 cores; part of the report only with
+    rig, estimation.coverage; about 4 min on 2 cores; part of rule all only with
     estimation.coverage_in_report: true)."""
     input:
         scenarios="config/rig/scenarios.yaml",
