@@ -5,7 +5,7 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: report test bench lock clean-results venv
+.PHONY: report test bench lock clean-results venv calibration calibration-check
 
 venv: $(STAMP)
 
@@ -24,6 +24,14 @@ test: $(STAMP)
 
 bench: $(STAMP)
 	. $(BIN)/activate && python benchmarks/run_all.py
+
+# the committed discrepancy calibration record (docs/discrepancy.md): recompute it (about a minute
+# of CPU) after a change of its inputs, or check that it is fresh (exit 1 when stale)
+calibration: $(STAMP)
+	. $(BIN)/activate && rigenergy calibrate --write --workers 2
+
+calibration-check: $(STAMP)
+	. $(BIN)/activate && rigenergy calibrate
 
 lock:
 	$(BIN)/python -m pip freeze --exclude-editable | grep -v '^rigenergy' > requirements.lock

@@ -88,6 +88,29 @@ def _cmd_discrepancy(args) -> int:
     return 0
 
 
+def _cmd_calibrate(args) -> int:
+    from rigenergy.io.config import read_yaml
+    from rigenergy.io.files import to_json
+    from rigenergy.study.discrepancy import calibration_record as cr
+    from rigenergy.study.discrepancy.settings import WORKFLOW_KEYS, validated_block
+
+    # the block as the workflow passes it: validated, defaults filled, the workflow's own keys apart
+    block = validated_block(read_yaml(args.config), args.config)
+    settings = {k: v for k, v in block.items() if k not in WORKFLOW_KEYS}
+    if args.write:
+        rec = cr.write_record(settings, block["calibration"], args.record, workers=args.workers)
+        out = {"record": args.record, "fingerprint": rec["fingerprint"], "written": True,
+               "seconds": rec["calibration"]["seconds"], "settings": rec["calibration"]["settings"]}
+        sys.stdout.write(to_json(out))
+        return 0
+    st = cr.status(settings, block["calibration"], args.record)
+    sys.stdout.write(to_json({"record": args.record, "fresh": st["fresh"], "fingerprint": st["fingerprint"],
+                              "record_fingerprint": st["record_fingerprint"], "changed": st["changed"]}))
+    if not st["fresh"]:
+        print(f"rigenergy: the calibration record {args.record} is stale; refresh it: {cr.REFRESH}", file=sys.stderr)
+    return 0 if st["fresh"] else 1
+
+
 def _cmd_shift(args) -> int:
     from rigenergy.io.config import read_yaml
     from rigenergy.io.files import to_json
@@ -285,6 +308,19 @@ def build_parser() -> argparse.ArgumentParser:
     q.add_argument("--calibration", help="calibration.json of rule discrepancy_calibration: margin, thresholds and "
                                          "gap floors from effect-free logs (default: the built-in calibrated values)")
     q.set_defaults(func=_cmd_discrepancy)
+    c = sub.add_parser("calibrate", help="check (or, with --write, recompute) the committed discrepancy calibration "
+                                         "record (docs/discrepancy.md)",
+                       description="Compare the fingerprint of the discrepancy calibration's inputs (the config's "
+                                   "`discrepancy` block, config/rig/scenarios.yaml, the rig's vehicle file, the "
+                                   "library source it runs) with the committed record's: exit 0 when it is fresh, "
+                                   "1 when stale (naming what changed). --write computes the calibration (about a "
+                                   "minute of CPU) and writes the record.")
+    c.add_argument("--config", default="config/config.yaml", help="study config (default config/config.yaml)")
+    c.add_argument("--record", default="data/calibration/discrepancy_calibration.json",
+                   help="the committed record (default data/calibration/discrepancy_calibration.json)")
+    c.add_argument("--write", action="store_true", help="compute the calibration and write the record")
+    c.add_argument("--workers", type=int, default=1, help="processes for the computation (default 1)")
+    c.set_defaults(func=_cmd_calibrate)
     h = sub.add_parser("shift", help="simulate a whole shift (tram, drilling, charging, heat, ageing; docs/shift.md)",
                        description="Simulate the shift at full charging power and with the charging chosen by "
                                    "dynamic programming; write OUT/summary.json, OUT/charging.json and the time series "

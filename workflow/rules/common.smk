@@ -2,7 +2,6 @@
 # from the validated config, and the library modules each rule really uses (rule inputs, so that
 # an edit of the library reruns the rule).
 
-import ast
 import re
 from pathlib import Path
 
@@ -10,8 +9,6 @@ from snakemake.exceptions import WorkflowError
 
 LIBRARY = Path("src/rigenergy")
 MODES = ("qss", "dynamic")
-#: Package data read by a library module: module -> glob under src/rigenergy.
-PACKAGE_DATA = {"io.config": "io/schemas/*.yaml", "report.html": "report/templates/*.j2"}
 CONFIG_FILE = "config/config.yaml"
 
 
@@ -108,61 +105,18 @@ def duty_summaries():
     return dict(zip(MODES, simulate_targets("json", duty_runs())))
 
 
-def _module_file(name):
-    """The source file of ``rigenergy.<name>`` (a module or a package's __init__), or None."""
-    base = LIBRARY.joinpath(*name.split("."))
-    for path in (base.with_suffix(".py"), base / "__init__.py"):
-        if path.is_file():
-            return path
-    return None
-
-
-def _imported_modules(name, path):
-    """The rigenergy modules one source file imports (also imports inside functions)."""
-    package = name if path.name == "__init__.py" else name.rpartition(".")[0]
-    found = []
-    for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"), str(path))):
-        if isinstance(node, ast.Import):
-            found += [a.name for a in node.names if a.name.startswith("rigenergy.")]
-        elif isinstance(node, ast.ImportFrom):
-            if node.level:
-                parts = package.split(".") if package else []
-                parts = parts[: len(parts) - (node.level - 1)]
-                base = ".".join(parts + ([node.module] if node.module else []))
-                base = "rigenergy." + base if base else "rigenergy"
-            else:
-                base = node.module or ""
-            if base == "rigenergy" or base.startswith("rigenergy."):
-                found.append(base)
-                found += [f"{base}.{a.name}" for a in node.names]
-    return [m[len("rigenergy."):] for m in found if m.startswith("rigenergy.")]
-
-
 def library_modules(*modules):
     """The files of ``rigenergy.<module>`` (dotted, e.g. ``study.ddp.figures``) and of every
     rigenergy module they import (also imports inside functions), plus the package __init__
-    files on the way and the package data they read.
+    files on the way and the package data they read (rigenergy.io.sources.library_files, which
+    parses each source file once per run).
 
     Read from the sources' import statements, so the list stays right as the library grows;
     a name that is not a module (an imported function) is left out.
     """
-    seen, todo = set(), ["__init__", *modules]
-    while todo:
-        name = todo.pop()
-        if name in seen:
-            continue
-        path = LIBRARY / "__init__.py" if name == "__init__" else _module_file(name)
-        if path is None:
-            continue
-        seen.add(name)
-        parts = name.split(".")
-        todo += [".".join(parts[:i]) for i in range(1, len(parts))]
-        todo += _imported_modules("" if name == "__init__" else name, path)
-    files = sorted(str(LIBRARY / "__init__.py" if n == "__init__" else _module_file(n)) for n in seen)
-    for name, pattern in PACKAGE_DATA.items():
-        if name in seen:
-            files += sorted(str(p) for p in LIBRARY.glob(pattern))
-    return files
+    from rigenergy.io.sources import library_files
+
+    return [str(p) for p in library_files(*modules, root=LIBRARY)]
 
 
 def failed_job_logs(main_log):

@@ -1,6 +1,6 @@
 # Speed-trajectory optimisation by deterministic dynamic programming (docs/ddp.md)
-# [thesis 3.10, 4.6]: one job per case of config `ddp.cases`, each writing
-# results/ddp/<case>/trajectory.csv, summary.json and the figures below.
+# [thesis 3.10, 4.6]: the cases of config `ddp.cases` in one job (one import, one kernel compile),
+# writing results/ddp/<case>/trajectory.csv, summary.json and the figures below per case.
 
 DDP = config["ddp"]
 #: The figures of every case (rigenergy.study.ddp.figures.FIGURES) and their report captions.
@@ -20,13 +20,17 @@ def _ddp_route(case):
     return config["cycles"].get(route, route)
 
 
-def _ddp_motor_map(wildcards):
-    """The motor's efficiency-map CSV when the vehicle file names one (so that edits rerun)."""
+def _ddp_motor_maps():
+    """The motors' efficiency-map CSVs that the cases' vehicle files name (so that edits rerun)."""
     import yaml
 
-    path = Path(config["vehicles"][DDP["cases"][wildcards.case]["vehicle"]])
-    emf = (yaml.safe_load(path.read_text(encoding="utf-8")) or {}).get("motor", {}).get("efficiency_map_file")
-    return {"motor_map": str(path.parent / emf)} if emf else {}
+    out = set()
+    for vehicle in sorted({c["vehicle"] for c in DDP["cases"].values()}):
+        path = Path(config["vehicles"][vehicle])
+        emf = (yaml.safe_load(path.read_text(encoding="utf-8")) or {}).get("motor", {}).get("efficiency_map_file")
+        if emf:
+            out.add(str(path.parent / emf))
+    return sorted(out)
 
 
 def _ddp_check():
@@ -54,34 +58,47 @@ def ddp_targets():
     return [f"results/ddp/{case}/{f}" for case in sorted(DDP["cases"]) for f in files]
 
 
-def _ddp_figure(name):
-    return report(f"results/ddp/{{case}}/{name}.png", caption=f"../report/ddp_{name}.rst",
-                  category="Speed optimisation (DDP)", subcategory="{case}",
-                  labels={"case": "{case}", "figure": DDP_FIGURES[name]})
+def ddp_jobs():
+    """Case -> what the batch job needs (rigenergy.study.ddp.stage.run_cases)."""
+    return {case: {"vehicle": config["vehicles"][DDP["cases"][case]["vehicle"]], "route": _ddp_route(case),
+                   "options": ddp_options(case), "trajectory": f"results/ddp/{case}/trajectory.csv",
+                   "summary": f"results/ddp/{case}/summary.json",
+                   "figures": {name: f"results/ddp/{case}/{name}.png" for name in DDP_FIGURES}}
+            for case in sorted(DDP["cases"])}
 
 
-rule ddp:
-    """Optimal speed (and gear) of one case over its route; the constant-speed drive of the same
-    trip time (and, 2-DOF, every fixed gear) for comparison."""
-    input:
-        unpack(_ddp_motor_map),
-        vehicle=lambda w: config["vehicles"][DDP["cases"][w.case]["vehicle"]],
-        route=lambda w: _ddp_route(w.case),
-        code=library_modules("study.ddp.stage", "study.ddp.figures", "io.rule"),
-    output:
-        trajectory="results/ddp/{case}/trajectory.csv",
-        summary="results/ddp/{case}/summary.json",
-        **{name: _ddp_figure(name) for name in DDP_FIGURES},
-    params:
-        options=lambda w: ddp_options(w.case),
-    log:
-        "results/logs/ddp/{case}.log",
-    benchmark:
-        "results/benchmarks/ddp/{case}.tsv"
-    wildcard_constraints:
-        case=one_of(DDP["cases"]) if DDP["cases"] else "$^",
-    script:
-        "../scripts/ddp.py"
+def _ddp_outputs():
+    """Every output of every case; the figures flagged for Snakemake's own report, per case."""
+    out = []
+    for case, job in ddp_jobs().items():
+        out += [job["trajectory"], job["summary"]]
+        out += [report(path, caption=f"../report/ddp_{name}.rst", category="Speed optimisation (DDP)",
+                       subcategory=case, labels={"case": case, "figure": DDP_FIGURES[name]})
+                for name, path in job["figures"].items()]
+    return out
+
+
+if DDP["cases"]:
+
+    rule ddp:
+        """Every case in one job (one import and one kernel compile for all): optimal speed (and gear)
+        of each case over its route; the constant-speed drive of the same trip time (and, 2-DOF, every
+        fixed gear) for comparison. An edit of one case's inputs reruns the job (all cases)."""
+        input:
+            motor_maps=_ddp_motor_maps(),
+            vehicles=sorted({config["vehicles"][c["vehicle"]] for c in DDP["cases"].values()}),
+            routes=sorted({_ddp_route(case) for case in DDP["cases"]}),
+            code=library_modules("study.ddp.stage", "study.ddp.figures", "io.rule"),
+        output:
+            _ddp_outputs(),
+        params:
+            cases=ddp_jobs(),
+        log:
+            "results/logs/ddp.log",
+        benchmark:
+            "results/benchmarks/ddp.tsv"
+        script:
+            "../scripts/ddp.py"
 
 
 localrules:

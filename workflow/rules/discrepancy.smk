@@ -1,6 +1,10 @@
 # Stage: the discrepancy workflow (docs/discrepancy.md). Inputs: the cleaned logs of the ingest
 # stage and, when the estimation stage runs, its transmission estimate (the "current model").
 
+from rigenergy.study.discrepancy.calibration_record import RECORD as CAL_RECORD
+from rigenergy.study.discrepancy.calibration_record import SCENARIOS as CAL_SCENARIOS
+from rigenergy.study.discrepancy.calibration_record import VEHICLES as CAL_VEHICLES
+from rigenergy.study.discrepancy.calibration_record import VEHICLES_DIR as CAL_VEHICLES_DIR
 from rigenergy.study.discrepancy.settings import WORKFLOW_KEYS, validated_block
 
 #: The config's block, checked by the config schema (which refers to the packaged
@@ -53,17 +57,22 @@ rule discrepancy:
 
 rule discrepancy_calibration:
     """Effect-free rig logs (seeds of discrepancy.calibration) set the margin, the structured-residual
-    thresholds and the gap floors of the discrepancy stage (docs/discrepancy.md)."""
+    thresholds and the gap floors of the discrepancy stage (docs/discrepancy.md). The committed record
+    data/calibration/discrepancy_calibration.json is used while the fingerprint of these inputs
+    matches it; otherwise the job computes the calibration and logs how to refresh the record."""
     input:
-        scenarios="config/rig/scenarios.yaml",
-        vehicles=expand("config/vehicles/{v}.yaml", v=["test_vehicle"]),
-        code=library_modules("study.discrepancy.evaluation"),
+        scenarios=CAL_SCENARIOS,
+        vehicles=list(CAL_VEHICLES),
+        # the committed record, when there is one: a refreshed record reruns the job
+        record=[CAL_RECORD] if Path(CAL_RECORD).is_file() else [],
+        code=library_modules("study.discrepancy.calibration_record"),
     output:
         "results/discrepancy/calibration.json",
     params:
         settings=DSC_SETTINGS,
         calibration=DSC_CALIBRATION,
-        vehicles_dir="config/vehicles",
+        record=CAL_RECORD,
+        vehicles_dir=CAL_VEHICLES_DIR,
     threads: 2
     log:
         "results/logs/discrepancy_calibration.log",

@@ -35,23 +35,35 @@ def validation_targets():
     return out
 
 
-rule validate_battery:
-    """Battery model driven by the measured current and temperature vs the measured voltage and SOC."""
-    input:
-        table="results/logs/{log}.parquet",
-        vehicle=lambda w: LOG_VEHICLE[w.log],
-        code=library_modules("study.validation.stage", "io.rule"),
-    output:
-        json="results/validation/battery/{log}.json",
-        series="results/validation/battery/{log}.parquet",
-        figure=report("results/figures/battery_validation_{log}.png", caption="../report/battery_validation.rst",
-                      category="Validation", labels={"figure": "battery", "log": "{log}"}),
-    log:
-        "results/logs/validate_battery_{log}.log",
-    benchmark:
-        "results/benchmarks/validate_battery_{log}.tsv"
-    script:
-        "../scripts/validate_battery.py"
+def battery_jobs():
+    """What the battery validation job needs per log (rigenergy.study.validation.stage.battery_stages)."""
+    return [{"log": i, "table": f"results/logs/{i}.parquet", "vehicle": LOG_VEHICLE[i],
+             "json": f"results/validation/battery/{i}.json", "series": f"results/validation/battery/{i}.parquet",
+             "figure": f"results/figures/battery_validation_{i}.png"} for i in BATTERY_LOGS]
+
+
+if BATTERY_LOGS:
+
+    rule validate_battery:
+        """Battery model driven by the measured current and temperature vs the measured voltage and SOC,
+        every log of validation.battery_logs in one job (one import for all)."""
+        input:
+            tables=[j["table"] for j in battery_jobs()],
+            vehicles=sorted({j["vehicle"] for j in battery_jobs()}),
+            code=library_modules("study.validation.stage", "io.rule"),
+        output:
+            json=[j["json"] for j in battery_jobs()],
+            series=[j["series"] for j in battery_jobs()],
+            figures=[report(j["figure"], caption="../report/battery_validation.rst", category="Validation",
+                            labels={"figure": "battery", "log": j["log"]}) for j in battery_jobs()],
+        params:
+            logs=battery_jobs(),
+        log:
+            "results/logs/validate_battery.log",
+        benchmark:
+            "results/benchmarks/validate_battery.tsv"
+        script:
+            "../scripts/validate_battery.py"
 
 
 rule estimate_transmission:

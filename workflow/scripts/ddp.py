@@ -1,11 +1,9 @@
-"""Rule ddp: one speed-optimisation case -> trajectory.csv, summary.json and the figures."""
+"""Rule ddp: every speed-optimisation case -> results/ddp/<case>/trajectory.csv, summary.json and the figures."""
 
 from rigenergy.io.rule import start
-from rigenergy.study.ddp.figures import FIGURES
-from rigenergy.study.ddp.stage import run_case
+from rigenergy.study.ddp.stage import run_cases
 
 sm = snakemake  # noqa: F821 (injected by Snakemake)
 log = start(sm)
-log.info("ddp case %s", sm.wildcards.case)
-run_case(sm.input.vehicle, sm.input.route, dict(sm.params.options), sm.output.trajectory, sm.output.summary,
-         {name: getattr(sm.output, name) for name in FIGURES}, log)
+summaries = run_cases(sm.params.cases, log)
+log.info("ddp: %d cases, energy %s kWh", len(summaries), {k: round(s["energy_kWh"], 4) for k, s in summaries.items()})

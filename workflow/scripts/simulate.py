@@ -1,13 +1,11 @@
-"""Rule simulate: one vehicle over one cycle -> JSON summary and Parquet time series."""
+"""Rule simulate: every run of config `simulate` -> its JSON summary and Parquet time series."""
 
 from rigenergy.io.rule import start
-from rigenergy.simulation.run import simulate_stage
+from rigenergy.simulation.run import simulate_stages
 
 sm = snakemake  # noqa: F821 (injected by Snakemake)
 log = start(sm)
-log.info("simulate %s over %s in mode %s", sm.input.vehicle, sm.input.cycle, sm.wildcards.mode)
-summary = simulate_stage(sm.input.vehicle, sm.input.cycle, sm.wildcards.mode, sm.output.summary, sm.output.series,
-                         patch=sm.input.get("patch"),  # the discrepancy stage's model patch, when configured
-                         trace=dict(sm.params.trace))  # the trace-miss policy of config `trace`
-log.info("battery energy %.4f kWh, ledger residual %.3g kWh", summary["battery_energy_kWh"],
-         summary["ledger"]["residual_kWh"])
+summaries = simulate_stages(sm.params.runs, trace=dict(sm.params.trace))  # trace-miss policy of config `trace`
+for run, summary in zip(sm.params.runs, summaries):
+    log.info("simulate %s over %s in mode %s: battery energy %.4f kWh, ledger residual %.3g kWh", run["vehicle"],
+             run["cycle"], run["mode"], summary["battery_energy_kWh"], summary["ledger"]["residual_kWh"])

@@ -61,3 +61,11 @@ def simulate_stage(vehicle_path, cycle_path, mode: str, summary_out, series_out,
         write_json(tmp_summary, summary)
         write_table(tmp_series, series)
     return summary
+
+
+def simulate_stages(runs, trace=None) -> list[dict]:
+    """Rule ``simulate``: :func:`simulate_stage` for every run of the config in one job (one import,
+    one kernel load for all). ``runs``: an iterable of {vehicle, cycle, mode, summary, series,
+    patch (optional)}. Returns the summaries in order."""
+    return [simulate_stage(r["vehicle"], r["cycle"], r["mode"], r["summary"], r["series"], patch=r.get("patch"),
+                           trace=trace) for r in runs]

@@ -69,4 +69,18 @@ def run_case(vehicle_path: str | Path, route_path: str | Path, options: Mapping,
     return result
 
 
-__all__ = ["optimise_files", "write_outputs", "reference_drive", "run_case"]
+def run_cases(cases: Mapping[str, Mapping], log: logging.Logger | None = None) -> dict[str, dict]:
+    """Every case of the workflow in one job (rule ``ddp``: one import and one kernel load or
+    compile for all cases): :func:`run_case` per case, in name order. ``cases``: name ->
+    {vehicle, route, options, trajectory, summary, figures: {name: path}}. Returns name -> summary."""
+    log = log or logging.getLogger(__name__)
+    out = {}
+    for name in sorted(cases):
+        c = cases[name]
+        log.info("ddp case %s", name)
+        out[name] = run_case(c["vehicle"], c["route"], dict(c["options"]), c["trajectory"], c["summary"],
+                             dict(c["figures"]), log).summary
+    return out
+
+
+__all__ = ["optimise_files", "write_outputs", "reference_drive", "run_case", "run_cases"]

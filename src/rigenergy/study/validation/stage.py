@@ -36,3 +36,10 @@ def torque_converter_stage(table_path, vehicle_path, transmission_json, log_id: 
     write_json(out_json, summary)
     save_figure(torque_converter_figure(series, summary, log_id), out_figure)
     return summary
+
+
+def battery_stages(logs) -> dict[str, dict]:
+    """Rule validate_battery: :func:`battery_stage` for every log in one job (one import for all).
+    ``logs``: an iterable of {log, table, vehicle, json, series, figure}. Returns log id -> summary."""
+    return {lg["log"]: battery_stage(lg["table"], lg["vehicle"], lg["log"], lg["json"], lg["series"], lg["figure"])
+            for lg in logs}
