@@ -72,6 +72,9 @@ include: "workflow/rules/simulate.smk"
 include: "workflow/rules/report.smk"
 include: "workflow/rules/sweep.smk"
 
+# what this DAG build learnt (imports of the library files, the config files that loaded) for the next
+save_dag_cache()
+
 
 onerror:
     # The last line of each failed job's log: for a rigenergy error the one line naming the file,

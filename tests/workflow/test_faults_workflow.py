@@ -112,19 +112,19 @@ def test_failing_rule_shows_one_line_and_writes_nothing(repo, wf):
     out = run.stdout + run.stderr
     no_traceback(out)
     msg = "rigenergy: error: max_trip_time_s = 100.0 s cannot be met: the fastest feasible trip of vehicle 'boomer'"
-    assert any(ln.startswith(msg) and "(rule ddp, log results/logs/ddp/boomer.log)" in ln for ln in out.splitlines())
-    assert any(ln.startswith(f"failed: results/logs/ddp/boomer.log: {msg}") for ln in out.splitlines())  # onerror
+    assert any(ln.startswith(msg) and "(rule ddp, log results/logs/ddp.log)" in ln for ln in out.splitlines())
+    assert any(ln.startswith(f"failed: results/logs/ddp.log: {msg}") for ln in out.splitlines())  # onerror
     # the quiet default profile leaves Snakemake's own dump of the failed log out; with the full log
     # (--quiet host, README) show-failed-logs prints it
     loud = snake(wf, repo, "--cores", "1", "results/ddp/boomer/summary.json", "--quiet", "host")
-    assert loud.returncode != 0 and "Logfile results/logs/ddp/boomer.log:" in loud.stdout + loud.stderr
+    assert loud.returncode != 0 and "Logfile results/logs/ddp.log:" in loud.stdout + loud.stderr
     assert not (repo / "results/ddp/boomer").exists() or not list((repo / "results/ddp/boomer").iterdir())
-    assert "Traceback" in (repo / "results/logs/ddp/boomer.log.traceback").read_text()
+    assert "Traceback" in (repo / "results/logs/ddp.log.traceback").read_text()
 
 
 # ============================================================================ killed runs
 
-TARGET = "results/ddp/test_vehicle_gears/summary.json"   # the longest DDP case (about 7 s)
+TARGET = "results/ddp/test_vehicle_gears/summary.json"   # in the DDP job of every case (about 20 s)
 CASE_DIR = "results/ddp/test_vehicle_gears"
 
 
@@ -162,7 +162,7 @@ def clean_case(tmp_path_factory, wf):
 def test_killed_long_rule_reruns_to_identical_results(repo, wf, clean_case, how):
     proc = subprocess.Popen([wf.snakemake, "--cores", "2", TARGET], cwd=repo, env=_env(), stdout=subprocess.DEVNULL,
                             stderr=subprocess.DEVNULL, start_new_session=True)
-    log = repo / "results/logs/ddp/test_vehicle_gears.log"
+    log = repo / "results/logs/ddp.log"
     deadline = time.time() + 120
     while not log.exists() and time.time() < deadline and proc.poll() is None:
         time.sleep(0.1)

@@ -33,22 +33,76 @@ def _validate_config():
         refuse(exc)
 
 
+#: What the DAG build learnt in earlier runs: each library file's imports (rigenergy.io.sources) and
+#: the vehicle, cycle and route files that loaded, by modification time and size.
+DAG_CACHE = Path(".snakemake/rigenergy-dag-cache.json")
+
+
+def _stamp(path):
+    st = Path(path).stat()
+    return [st.st_mtime_ns, st.st_size]
+
+
+def _load_dag_cache():
+    import json
+
+    from rigenergy.io import sources
+
+    sources.load_cache(DAG_CACHE.with_suffix(".imports.json"))
+    try:
+        data = json.loads(DAG_CACHE.read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return {}
+    return data if isinstance(data, dict) else {}
+
+
+DAG_STATE = _load_dag_cache()
+_CHECKED_BEFORE = dict(DAG_STATE.get("checked", {}))
+
+
+def save_dag_cache():
+    """Keep what this DAG build learnt for the next one (the Snakefile calls this last)."""
+    import json
+    import os
+
+    from rigenergy.io import sources
+
+    sources.save_cache(DAG_CACHE.with_suffix(".imports.json"))
+    if DAG_STATE.get("checked") != _CHECKED_BEFORE or not DAG_CACHE.is_file():
+        tmp = DAG_CACHE.with_name(f".{DAG_CACHE.name}.{os.getpid()}.tmp")
+        tmp.write_text(json.dumps(DAG_STATE, sort_keys=True), encoding="utf-8")
+        os.replace(tmp, DAG_CACHE)
+
+
 def _check_files():
     """Every vehicle and cycle file of the config (and a ddp case's route file) loads with the
-    library's loaders: a bad file fails the DAG build, as it fails `rigenergy simulate`."""
+    library's loaders: a bad file fails the DAG build, as it fails `rigenergy simulate`. A file that
+    loaded in an earlier run is not loaded again while it, and the loaders' source, are unchanged."""
     from rigenergy.errors import RigenergyError
-    from rigenergy.parameters.vehicle import load_vehicle
-    from rigenergy.simulation.cycle import load_cycle, load_route
+    from rigenergy.io.sources import library_files
 
+    loaders = {str(p): _stamp(p) for p in library_files("parameters.vehicle", "simulation.cycle", root=LIBRARY)}
+    if DAG_STATE.get("loaders") != loaders:
+        DAG_STATE.update(loaders=loaders, checked={})
+    checked = DAG_STATE.setdefault("checked", {})
     routes = {c["route"] for c in config.get("ddp", {}).get("cases", {}).values()} - set(config["cycles"])
+    todo = [("vehicle", p) for p in config["vehicles"].values()] + [("cycle", p) for p in config["cycles"].values()]
+    todo += [("route", p) for p in sorted(routes) if Path(p).is_file()]
     try:
-        for path in config["vehicles"].values():
-            load_vehicle(path)
-        for path in config["cycles"].values():
-            load_cycle(path)
-        for path in sorted(routes):
-            if Path(path).is_file():
-                load_route(path)
+        for kind, path in todo:
+            key = f"{kind}|{path}"
+            stamp = _stamp(path) if Path(path).is_file() else None
+            if stamp is not None and checked.get(key) == stamp:
+                continue
+            if kind == "vehicle":
+                from rigenergy.parameters.vehicle import load_vehicle
+
+                load_vehicle(path)
+            else:
+                from rigenergy.simulation.cycle import load_cycle, load_route
+
+                (load_cycle if kind == "cycle" else load_route)(path)
+            checked[key] = _stamp(path)
     except RigenergyError as exc:
         refuse(exc)
 

@@ -5,14 +5,17 @@
 the package data a module reads. The workflow lists these files as each rule's inputs
 (``workflow/rules/common.smk``: ``library_modules``), and the discrepancy calibration's record
 fingerprints them (``rigenergy.study.discrepancy.calibration_record``). The walk only parses
-sources (nothing is imported) and remembers each file's imports for the life of the process.
+sources (nothing is imported) and remembers each file's imports, keyed by its modification time
+and size, for the life of the process and, with :func:`load_cache` / :func:`save_cache`, between
+runs (the workflow keeps them in ``.snakemake/``).
 """
 
 from __future__ import annotations
 
 import ast
 import hashlib
-from functools import lru_cache
+import json
+import os
 from pathlib import Path
 
 #: The package's source root.
@@ -32,9 +35,17 @@ def _module_file(root: Path, name: str) -> Path | None:
     return None
 
 
-@lru_cache(maxsize=None)
-def _imports(name: str, path: Path, mtime_ns: int) -> tuple[str, ...]:
+#: (name, path) -> (mtime_ns, size, imported modules) of the files parsed (or loaded from a cache).
+_KNOWN: dict[str, list] = {}
+
+
+def _imports(name: str, path: Path) -> list[str]:
     """The rigenergy modules one source file imports (also imports inside functions)."""
+    st = path.stat()
+    key = f"{name}|{path}"
+    known = _KNOWN.get(key)
+    if known is not None and known[0] == st.st_mtime_ns and known[1] == st.st_size:
+        return known[2]
     package = name if path.name == "__init__.py" else name.rpartition(".")[0]
     found = []
     for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"), str(path))):
@@ -51,7 +62,30 @@ def _imports(name: str, path: Path, mtime_ns: int) -> tuple[str, ...]:
             if base == "rigenergy" or base.startswith("rigenergy."):
                 found.append(base)
                 found += [f"{base}.{a.name}" for a in node.names]
-    return tuple(m[len("rigenergy."):] for m in found if m.startswith("rigenergy."))
+    out = [m[len("rigenergy."):] for m in found if m.startswith("rigenergy.")]
+    _KNOWN[key] = [st.st_mtime_ns, st.st_size, out]
+    return out
+
+
+def load_cache(path: str | Path) -> None:
+    """Remember the imports recorded in ``path`` by :func:`save_cache` (a missing or bad file is ignored;
+    an entry counts only while its file's modification time and size are unchanged)."""
+    try:
+        data = json.loads(Path(path).read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return
+    if isinstance(data, dict) and data.get("format_version") == 1 and isinstance(data.get("files"), dict):
+        for key, entry in data["files"].items():
+            _KNOWN.setdefault(key, entry)
+
+
+def save_cache(path: str | Path) -> None:
+    """Write the remembered imports to ``path`` (atomically: a temporary file, then a rename)."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    tmp.write_text(json.dumps({"format_version": 1, "files": _KNOWN}, sort_keys=True), encoding="utf-8")
+    os.replace(tmp, path)
 
 
 def library_files(*modules: str, root: str | Path = PACKAGE) -> list[Path]:
@@ -70,7 +104,7 @@ def library_files(*modules: str, root: str | Path = PACKAGE) -> list[Path]:
         seen[name] = path
         parts = name.split(".")
         todo += [".".join(parts[:i]) for i in range(1, len(parts))]
-        todo += _imports("" if name == "__init__" else name, path, path.stat().st_mtime_ns)
+        todo += _imports("" if name == "__init__" else name, path)
     files = sorted(seen.values(), key=str)
     for name, pattern in PACKAGE_DATA.items():
         if name in seen:
