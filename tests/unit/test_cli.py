@@ -157,3 +157,25 @@ def test_out_is_not_written_on_error(tmp_path, capsys):
     rc = main(["simulate", "--vehicle", str(tmp_path / "none.yaml"), "--cycle", str(REPO / CYCLE), "--out", str(out)])
     assert rc == 2 and not out.exists()
     assert list(tmp_path.iterdir()) == []
+
+
+# ----------------------------------------------------------------------------- rigenergy calibrate
+
+def test_calibrate_reports_the_committed_record_fresh_or_stale(tmp_path, capsys, monkeypatch):
+    """`rigenergy calibrate` compares fingerprints only (no computation): the repository's record is
+    fresh (exit 0); with one seed more in the config it is stale (exit 1) and the refresh is named."""
+    monkeypatch.chdir(REPO)
+    assert main(["calibrate"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["fresh"] and out["fingerprint"] == out["record_fingerprint"] and out["changed"] == []
+    import yaml
+
+    cfg = yaml.safe_load((REPO / "config/config.yaml").read_text())
+    cfg["discrepancy"]["calibration"]["seeds"].append(4242)
+    edited = tmp_path / "config.yaml"
+    edited.write_text(yaml.safe_dump(cfg))
+    assert main(["calibrate", "--config", str(edited)]) == 1
+    captured = capsys.readouterr()
+    out = json.loads(captured.out)
+    assert not out["fresh"] and out["changed"] == ["config block discrepancy"]
+    assert "rigenergy calibrate --write" in captured.err

@@ -55,6 +55,8 @@ rule scale_to_boomer:
         scaling=DESIGN["scaling"],
     log:
         "results/logs/design/scale_to_boomer.log",
+    benchmark:
+        "results/benchmarks/design/scale_to_boomer.tsv"
     script:
         "../scripts/scale_to_boomer.py"
 
@@ -102,6 +104,8 @@ rule size_battery:
         battery=DESIGN["battery"],
     log:
         "results/logs/design/size_battery.log",
+    benchmark:
+        "results/benchmarks/design/size_battery.tsv"
     script:
         "../scripts/size_battery.py"
 
@@ -123,6 +127,8 @@ rule motor_requirements:
         configurations=DESIGN["configurations"]["list"],
     log:
         "results/logs/design/motor_requirements.log",
+    benchmark:
+        "results/benchmarks/design/motor_requirements.tsv"
     script:
         "../scripts/motor_requirements.py"
 
@@ -221,5 +227,7 @@ rule reconcile_design:
         logs=list(BATTERY_LOGS),
     log:
         "results/logs/design/reconcile_design.log",
+    benchmark:
+        "results/benchmarks/design/reconcile_design.tsv"
     script:
         "../scripts/reconcile_design.py"

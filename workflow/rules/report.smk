@@ -14,6 +14,8 @@ rule energy_breakdown:
         ),
     log:
         "results/logs/energy_breakdown.log",
+    benchmark:
+        "results/benchmarks/energy_breakdown.tsv"
     script:
         "../scripts/energy_breakdown.py"
 

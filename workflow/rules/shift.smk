@@ -131,6 +131,8 @@ rule shift_figures:
                         labels={"figure": cap}) for name, cap in SHIFT_FIGURES.items()},
     log:
         "results/logs/shift/figures.log",
+    benchmark:
+        "results/benchmarks/shift/figures.tsv"
     script:
         "../scripts/shift_figures.py"
 

@@ -108,5 +108,7 @@ rule validate_torque_converter:
                       category="Validation", labels={"figure": "torque converter", "log": "{log}"}),
     log:
         "results/logs/validate_torque_converter_{log}.log",
+    benchmark:
+        "results/benchmarks/validate_torque_converter_{log}.tsv"
     script:
         "../scripts/validate_torque_converter.py"
