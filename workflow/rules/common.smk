@@ -2,6 +2,7 @@
 # from the validated config, and the library modules each rule really uses (rule inputs, so that
 # an edit of the library reruns the rule).
 
+import json
 import re
 from pathlib import Path
 
@@ -33,8 +34,9 @@ def _validate_config():
         refuse(exc)
 
 
-#: What the DAG build learnt in earlier runs: each library file's imports (rigenergy.io.sources) and
-#: the vehicle, cycle and route files that loaded, by modification time and size.
+#: What the DAG build learnt in earlier runs: each library file's imports (rigenergy.io.sources), the
+#: vehicle, cycle and route files that loaded and the ingest manifest's entries (ingest.smk), by
+#: modification time and size of the files (and of the library source that checked them).
 DAG_CACHE = Path(".snakemake/rigenergy-dag-cache.json")
 
 
@@ -44,7 +46,6 @@ def _stamp(path):
 
 
 def _load_dag_cache():
-    import json
 
     from rigenergy.io import sources
 
@@ -57,7 +58,7 @@ def _load_dag_cache():
 
 
 DAG_STATE = _load_dag_cache()
-_CHECKED_BEFORE = dict(DAG_STATE.get("checked", {}))
+_STATE_BEFORE = json.loads(json.dumps(DAG_STATE))  # a deep copy: save only what changed
 
 
 def save_dag_cache():
@@ -68,7 +69,7 @@ def save_dag_cache():
     from rigenergy.io import sources
 
     sources.save_cache(DAG_CACHE.with_suffix(".imports.json"))
-    if DAG_STATE.get("checked") != _CHECKED_BEFORE or not DAG_CACHE.is_file():
+    if DAG_STATE != _STATE_BEFORE or not DAG_CACHE.is_file():
         tmp = DAG_CACHE.with_name(f".{DAG_CACHE.name}.{os.getpid()}.tmp")
         tmp.write_text(json.dumps(DAG_STATE, sort_keys=True), encoding="utf-8")
         os.replace(tmp, DAG_CACHE)

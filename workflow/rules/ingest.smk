@@ -4,8 +4,9 @@
 # outputs. The log ids come from the manifest, read (and checked) while the DAG is built; with no
 # manifest there are no logs and `snakemake ingest` has nothing to do.
 
-from rigenergy.study.ingest.logfile import IngestError
-from rigenergy.study.ingest.manifest import manifest_path, read_manifest
+from types import SimpleNamespace
+
+from rigenergy.io.logformat import MANIFEST_NAME
 from rigenergy.study.ingest.settings import LOCATION_KEYS
 
 INGEST = config["ingest"]
@@ -15,14 +16,43 @@ INGEST_OUT = "results/logs"
 INGEST_FIGURES = "results/figures"
 
 
+def manifest_path(raw_dir):
+    """<raw_dir>/manifest.yaml (rigenergy.study.ingest.manifest.manifest_path, without importing the
+    ingest modules and with them pandas when the DAG cache answers)."""
+    return Path(raw_dir) / MANIFEST_NAME
+
+
+#: the fields of a manifest entry the rules read
+_ENTRY_FIELDS = ("id", "file", "vehicle_name", "vehicle_path", "source")
+
+
 def _ingest_logs():
-    """The manifest's logs (checked: files exist, vehicles load); [] without a manifest."""
-    if not manifest_path(INGEST["raw_dir"]).is_file():
+    """The manifest's logs (checked: files exist, vehicles load); [] without a manifest. A manifest
+    that was read in an earlier run is not read again while it, the files it names and the ingest
+    modules' source are unchanged (DAG_STATE, common.smk)."""
+    from rigenergy.io.sources import library_files
+
+    path = manifest_path(INGEST["raw_dir"])
+    if not path.is_file():
         return []
+    code = {str(p): _stamp(p) for p in library_files("study.ingest.manifest", root=LIBRARY)}
+    where = [INGEST["raw_dir"], INGEST["vehicles_dir"]]
+    cached = DAG_STATE.get("ingest") or {}
+    if (cached.get("where") == where and cached.get("code") == code
+            and all(Path(f).is_file() and _stamp(f) == st for f, st in cached.get("files", {}).items())):
+        return [SimpleNamespace(**e) for e in cached["logs"]]
+    from rigenergy.study.ingest.logfile import IngestError
+    from rigenergy.study.ingest.manifest import read_manifest
+
     try:
-        return read_manifest(INGEST["raw_dir"], INGEST["vehicles_dir"])
+        logs = read_manifest(INGEST["raw_dir"], INGEST["vehicles_dir"])
     except IngestError as exc:
         refuse(exc)
+    entries = [{k: str(getattr(e, k)) if k in ("file", "vehicle_path") else getattr(e, k) for k in _ENTRY_FIELDS}
+               for e in logs]
+    files = sorted({str(path), *(e["file"] for e in entries), *(e["vehicle_path"] for e in entries)})
+    DAG_STATE["ingest"] = {"where": where, "code": code, "files": {f: _stamp(f) for f in files}, "logs": entries}
+    return [SimpleNamespace(**e) for e in entries]
 
 
 INGEST_LOGS = _ingest_logs()
