@@ -4,7 +4,9 @@ Snakemake's benchmark files), then a no-change rerun (<= 5 s).
 
 On a shared machine the wall time depends on the other load, so the run also reports the CPU
 seconds of Snakemake and all its jobs (``RUSAGE_CHILDREN``): CPU / 2 is what the clean run needs
-at least on an idle 2-core machine, and is printed as a goal line of its own."""
+at least on an idle 2-core machine, and is printed as a goal line of its own. The per-stage CPU
+seconds of the benchmark files are lower bounds (Snakemake samples a job every second for 30 s,
+then every 30 s, and misses what follows the last sample)."""
 
 from __future__ import annotations
 
