@@ -62,17 +62,20 @@ _STATE_BEFORE = json.loads(json.dumps(DAG_STATE))  # a deep copy: save only what
 
 
 def save_dag_cache():
-    """Keep what this DAG build learnt for the next one (the Snakefile calls this last)."""
-    import json
+    """Keep what this DAG build learnt for the next one (the Snakefile calls this last); a directory
+    that cannot be written only means the next build learns it again."""
     import os
 
     from rigenergy.io import sources
 
-    sources.save_cache(DAG_CACHE.with_suffix(".imports.json"))
-    if DAG_STATE != _STATE_BEFORE or not DAG_CACHE.is_file():
-        tmp = DAG_CACHE.with_name(f".{DAG_CACHE.name}.{os.getpid()}.tmp")
-        tmp.write_text(json.dumps(DAG_STATE, sort_keys=True), encoding="utf-8")
-        os.replace(tmp, DAG_CACHE)
+    try:
+        sources.save_cache(DAG_CACHE.with_suffix(".imports.json"))
+        if DAG_STATE != _STATE_BEFORE or not DAG_CACHE.is_file():
+            tmp = DAG_CACHE.with_name(f".{DAG_CACHE.name}.{os.getpid()}.tmp")
+            tmp.write_text(json.dumps(DAG_STATE, sort_keys=True), encoding="utf-8")
+            os.replace(tmp, DAG_CACHE)
+    except OSError:
+        pass
 
 
 def _check_files():

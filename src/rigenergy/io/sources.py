@@ -37,6 +37,8 @@ def _module_file(root: Path, name: str) -> Path | None:
 
 #: (name, path) -> (mtime_ns, size, imported modules) of the files parsed (or loaded from a cache).
 _KNOWN: dict[str, list] = {}
+#: Whether a file was parsed since the cache was loaded (else :func:`save_cache` has nothing new).
+_PARSED = [False]
 
 
 def _imports(name: str, path: Path) -> list[str]:
@@ -64,6 +66,7 @@ def _imports(name: str, path: Path) -> list[str]:
                 found += [f"{base}.{a.name}" for a in node.names]
     out = [m[len("rigenergy."):] for m in found if m.startswith("rigenergy.")]
     _KNOWN[key] = [st.st_mtime_ns, st.st_size, out]
+    _PARSED[0] = True
     return out
 
 
@@ -80,8 +83,11 @@ def load_cache(path: str | Path) -> None:
 
 
 def save_cache(path: str | Path) -> None:
-    """Write the remembered imports to ``path`` (atomically: a temporary file, then a rename)."""
+    """Write the remembered imports to ``path`` (atomically: a temporary file, then a rename), when
+    a file was parsed since they were loaded or ``path`` is missing."""
     path = Path(path)
+    if not _PARSED[0] and path.is_file():
+        return
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
     tmp.write_text(json.dumps({"format_version": 1, "files": _KNOWN}, sort_keys=True), encoding="utf-8")
