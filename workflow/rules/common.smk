@@ -2,7 +2,7 @@
 # from the validated config, and the library modules each rule really uses (rule inputs, so that
 # an edit of the library reruns the rule).
 
-import ast
+import json
 import re
 from pathlib import Path
 
@@ -10,8 +10,6 @@ from snakemake.exceptions import WorkflowError
 
 LIBRARY = Path("src/rigenergy")
 MODES = ("qss", "dynamic")
-#: Package data read by a library module: module -> glob under src/rigenergy.
-PACKAGE_DATA = {"io.config": "io/schemas/*.yaml", "report.html": "report/templates/*.j2"}
 CONFIG_FILE = "config/config.yaml"
 
 
@@ -36,22 +34,79 @@ def _validate_config():
         refuse(exc)
 
 
+#: What the DAG build learnt in earlier runs: each library file's imports (rigenergy.io.sources), the
+#: vehicle, cycle and route files that loaded and the ingest manifest's entries (ingest.smk), by
+#: modification time and size of the files (and of the library source that checked them).
+DAG_CACHE = Path(".snakemake/rigenergy-dag-cache.json")
+
+
+def _stamp(path):
+    st = Path(path).stat()
+    return [st.st_mtime_ns, st.st_size]
+
+
+def _load_dag_cache():
+
+    from rigenergy.io import sources
+
+    sources.load_cache(DAG_CACHE.with_suffix(".imports.json"))
+    try:
+        data = json.loads(DAG_CACHE.read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return {}
+    return data if isinstance(data, dict) else {}
+
+
+DAG_STATE = _load_dag_cache()
+_STATE_BEFORE = json.loads(json.dumps(DAG_STATE))  # a deep copy: save only what changed
+
+
+def save_dag_cache():
+    """Keep what this DAG build learnt for the next one (the Snakefile calls this last); a directory
+    that cannot be written only means the next build learns it again."""
+    import os
+
+    from rigenergy.io import sources
+
+    try:
+        sources.save_cache(DAG_CACHE.with_suffix(".imports.json"))
+        if DAG_STATE != _STATE_BEFORE or not DAG_CACHE.is_file():
+            tmp = DAG_CACHE.with_name(f".{DAG_CACHE.name}.{os.getpid()}.tmp")
+            tmp.write_text(json.dumps(DAG_STATE, sort_keys=True), encoding="utf-8")
+            os.replace(tmp, DAG_CACHE)
+    except OSError:
+        pass
+
+
 def _check_files():
     """Every vehicle and cycle file of the config (and a ddp case's route file) loads with the
-    library's loaders: a bad file fails the DAG build, as it fails `rigenergy simulate`."""
+    library's loaders: a bad file fails the DAG build, as it fails `rigenergy simulate`. A file that
+    loaded in an earlier run is not loaded again while it, and the loaders' source, are unchanged."""
     from rigenergy.errors import RigenergyError
-    from rigenergy.parameters.vehicle import load_vehicle
-    from rigenergy.simulation.cycle import load_cycle, load_route
+    from rigenergy.io.sources import library_files
 
+    loaders = {str(p): _stamp(p) for p in library_files("parameters.vehicle", "simulation.cycle", root=LIBRARY)}
+    if DAG_STATE.get("loaders") != loaders:
+        DAG_STATE.update(loaders=loaders, checked={})
+    checked = DAG_STATE.setdefault("checked", {})
     routes = {c["route"] for c in config.get("ddp", {}).get("cases", {}).values()} - set(config["cycles"])
+    todo = [("vehicle", p) for p in config["vehicles"].values()] + [("cycle", p) for p in config["cycles"].values()]
+    todo += [("route", p) for p in sorted(routes) if Path(p).is_file()]
     try:
-        for path in config["vehicles"].values():
-            load_vehicle(path)
-        for path in config["cycles"].values():
-            load_cycle(path)
-        for path in sorted(routes):
-            if Path(path).is_file():
-                load_route(path)
+        for kind, path in todo:
+            key = f"{kind}|{path}"
+            stamp = _stamp(path) if Path(path).is_file() else None
+            if stamp is not None and checked.get(key) == stamp:
+                continue
+            if kind == "vehicle":
+                from rigenergy.parameters.vehicle import load_vehicle
+
+                load_vehicle(path)
+            else:
+                from rigenergy.simulation.cycle import load_cycle, load_route
+
+                (load_cycle if kind == "cycle" else load_route)(path)
+            checked[key] = _stamp(path)
     except RigenergyError as exc:
         refuse(exc)
 
@@ -108,61 +163,18 @@ def duty_summaries():
     return dict(zip(MODES, simulate_targets("json", duty_runs())))
 
 
-def _module_file(name):
-    """The source file of ``rigenergy.<name>`` (a module or a package's __init__), or None."""
-    base = LIBRARY.joinpath(*name.split("."))
-    for path in (base.with_suffix(".py"), base / "__init__.py"):
-        if path.is_file():
-            return path
-    return None
-
-
-def _imported_modules(name, path):
-    """The rigenergy modules one source file imports (also imports inside functions)."""
-    package = name if path.name == "__init__.py" else name.rpartition(".")[0]
-    found = []
-    for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"), str(path))):
-        if isinstance(node, ast.Import):
-            found += [a.name for a in node.names if a.name.startswith("rigenergy.")]
-        elif isinstance(node, ast.ImportFrom):
-            if node.level:
-                parts = package.split(".") if package else []
-                parts = parts[: len(parts) - (node.level - 1)]
-                base = ".".join(parts + ([node.module] if node.module else []))
-                base = "rigenergy." + base if base else "rigenergy"
-            else:
-                base = node.module or ""
-            if base == "rigenergy" or base.startswith("rigenergy."):
-                found.append(base)
-                found += [f"{base}.{a.name}" for a in node.names]
-    return [m[len("rigenergy."):] for m in found if m.startswith("rigenergy.")]
-
-
 def library_modules(*modules):
     """The files of ``rigenergy.<module>`` (dotted, e.g. ``study.ddp.figures``) and of every
     rigenergy module they import (also imports inside functions), plus the package __init__
-    files on the way and the package data they read.
+    files on the way and the package data they read (rigenergy.io.sources.library_files, which
+    parses each source file once per run).
 
     Read from the sources' import statements, so the list stays right as the library grows;
     a name that is not a module (an imported function) is left out.
     """
-    seen, todo = set(), ["__init__", *modules]
-    while todo:
-        name = todo.pop()
-        if name in seen:
-            continue
-        path = LIBRARY / "__init__.py" if name == "__init__" else _module_file(name)
-        if path is None:
-            continue
-        seen.add(name)
-        parts = name.split(".")
-        todo += [".".join(parts[:i]) for i in range(1, len(parts))]
-        todo += _imported_modules("" if name == "__init__" else name, path)
-    files = sorted(str(LIBRARY / "__init__.py" if n == "__init__" else _module_file(n)) for n in seen)
-    for name, pattern in PACKAGE_DATA.items():
-        if name in seen:
-            files += sorted(str(p) for p in LIBRARY.glob(pattern))
-    return files
+    from rigenergy.io.sources import library_files
+
+    return [str(p) for p in library_files(*modules, root=LIBRARY)]
 
 
 def failed_job_logs(main_log):
