@@ -40,6 +40,9 @@ STAGES: tuple[Stage, ...] = (
           docs="docs/validation.md"),
     Stage("estimate-transmission", "estimate_transmission", "rigenergy.study.estimation.stage:estimation_stage",
           "transmission inertia and friction by GA, SLSQP and hybrid (results/estimation/)", docs="docs/validation.md"),
+    Stage("estimation-coverage", "estimation_coverage", "rigenergy.study.estimation.evaluation:coverage",
+          "coverage of the estimate's 95 % intervals on rig logs of known, drawn truth (own and variant rig; "
+          "about 4 min)", target="results/estimation/coverage.json", docs="docs/validation.md"),
     Stage("validate-torque-converter", "validate_torque_converter",
           "rigenergy.study.validation.stage:torque_converter_stage",
           "torque-converter model against the measured pump and turbine speeds (results/validation/torque_converter/)",
