@@ -251,3 +251,21 @@ def test_discrepancy_evaluation_table_has_a_column_pair_per_rig(tmp_path):
     assert "project's rig: 6 of 7 criteria met; missed: outside the vocabulary" in said
     assert "variant rig: 5 of 7 criteria met; missed: single effect: right name first 88.9" in said
     assert "(target 95 %)" in said and "PyBaMM cells: 0 of 1 criteria met" in said
+
+
+def test_estimation_coverage_sentence_and_table(tmp_path):
+    """The coverage record (synthetic numbers) becomes one sentence and a table row per rig and parameter."""
+    from rigenergy.report.sections import _coverage_table
+
+    par = lambda covered: {"cases": 10, "covered": covered, "coverage_pct": 10.0 * covered, "mean_abs_error": 0.02,
+                           "mean_half_width": 0.05}
+    rec = {"model_error": "max_lof_cluster", "goal_coverage_pct": 90, "seeds": 10,
+           "rigs": {"own": {"coverage_pct": 100.0, "parameters": {"inertia_kgm2": par(10)}},
+                    "variant": {"coverage_pct": 80.0, "parameters": {"inertia_kgm2": par(8)}}}}
+    path = tmp_path / "coverage.json"
+    path.write_text(json.dumps(rec))
+    sentence, t = _coverage_table(path)
+    assert f"project's rig 100.0{NBSP}% of 10 intervals; variant rig 80.0{NBSP}% of 10 intervals (goal 90 %)" in sentence
+    assert "the wider of the lack-of-fit inflation" in sentence
+    assert [r[:5] for r in t["rows"]] == [["project's rig", "J", 10, 10, 1.0], ["variant rig", "J", 8, 10, 0.8]]
+    assert _coverage_table(tmp_path / "missing.json") is None

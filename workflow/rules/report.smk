@@ -28,6 +28,7 @@ def report_results():
         battery=[f for f in validation_targets() if f.startswith("results/validation/battery/")],
         torque_converter=[f for f in validation_targets() if f.startswith("results/validation/torque_converter/")],
         transmission=[f for f in validation_targets() if f == "results/estimation/transmission.json"],
+        estimation_coverage=[f for f in validation_targets() if f == "results/estimation/coverage.json"],
         design=[f for f in design_targets() if f.endswith(".json")],
         discrepancy=[f for f in discrepancy_targets() if f.endswith("findings.json")],
         discrepancy_evaluation=[f for f in discrepancy_targets() if f.endswith("evaluation.json")],

@@ -30,10 +30,11 @@ def _first(paths: Iterable[str]) -> str | None:
 
 
 def _sections(quality=(), battery=(), torque_converter=(), transmission=(), design=(), discrepancy=(),
-              discrepancy_evaluation=(), ddp=(), figures=(), shift=()) -> tuple[list, list]:
+              discrepancy_evaluation=(), ddp=(), figures=(), shift=(), estimation_coverage=()) -> tuple[list, list]:
     """The stage sections before and after the duty-cycle breakdown, from the result files."""
     fit = _first(transmission)
-    before = stage_sections(quality, battery, fit, fit and str(Path(fit).with_name("timings.json")), torque_converter)
+    before = stage_sections(quality, battery, fit, fit and str(Path(fit).with_name("timings.json")), torque_converter,
+                            coverage=_first(estimation_coverage))
     findings = _first(discrepancy)
     if findings:
         before.append(discrepancy_section(findings, evaluation_file=_first(discrepancy_evaluation)))
@@ -49,7 +50,8 @@ def _runs(summaries) -> dict:
 
 def write_report(out: str | Path, config: Mapping, *, summaries: Iterable[str], energy_breakdown: str,
                  quality=(), battery=(), torque_converter=(), transmission=(), design=(), discrepancy=(),
-                 discrepancy_evaluation=(), ddp=(), shift=(), figures=(), benchmark_dir: str | Path = "results/benchmarks",
+                 discrepancy_evaluation=(), ddp=(), shift=(), figures=(), estimation_coverage=(),
+                 benchmark_dir: str | Path = "results/benchmarks",
                  config_file=(), vehicle_files=(), repo_dir: str | Path = ".",
                  tables_dir: str | Path | None = TABLES_DIR) -> dict:
     """Build ``out`` (reports/report.html) from the stages' result files.
@@ -66,7 +68,7 @@ def write_report(out: str | Path, config: Mapping, *, summaries: Iterable[str], 
     runs = _runs(summaries)
     figs = {"energy_breakdown": energy_breakdown, **{figure_key(p): p for p in figures}}
     before, after = _sections(quality, battery, torque_converter, transmission, design, discrepancy,
-                              discrepancy_evaluation, ddp, figures, shift)
+                              discrepancy_evaluation, ddp, figures, shift, estimation_coverage)
     files = [*([config_file] if isinstance(config_file, (str, Path)) else config_file), *vehicle_files]
     href = Path(os.path.relpath(Path(tables_dir), Path(out).parent)).as_posix() if tables_dir else None
     html = build_report(runs, figs, config, stage_times=stage_times(benchmark_dir), stages_before=before,
@@ -78,12 +80,13 @@ def write_report(out: str | Path, config: Mapping, *, summaries: Iterable[str], 
 
 def write_tables(out_dir: str | Path, duty: Mapping, *, summaries: Iterable[str], quality=(), battery=(),
                  torque_converter=(), transmission=(), design=(), discrepancy=(), discrepancy_evaluation=(), ddp=(),
-                 shift=(), figures=(), xlsx: str | Path | None = None, **_ignored) -> list[Path]:
+                 shift=(), figures=(), estimation_coverage=(), xlsx: str | Path | None = None,
+                 **_ignored) -> list[Path]:
     """``out_dir/<name>.csv`` for every table of the report (units in the headers), from the same
     result files as :func:`write_report`; ``duty`` is the config's ``duty`` block. With ``xlsx`` and
     openpyxl installed, also one workbook there. Returns the files written."""
     before, after = _sections(quality, battery, torque_converter, transmission, design, discrepancy,
-                              discrepancy_evaluation, ddp, figures, shift)
+                              discrepancy_evaluation, ddp, figures, shift, estimation_coverage)
     parts = assemble(_runs(summaries), {"duty": dict(duty)}, before, after)
     paths = write_csvs(parts["tables"], out_dir)
     if xlsx:
@@ -111,6 +114,7 @@ def discover_inputs(results: str | Path = "results", config: Mapping | None = No
             "quality": glob("logs/*.quality.json"), "battery": glob("validation/battery/*.json"),
             "torque_converter": glob("validation/torque_converter/*.json"),
             "transmission": glob("estimation/transmission.json"),
+            "estimation_coverage": glob("estimation/coverage.json"),
             "design": [p for n in DESIGN_FILES for p in glob(n)],
             "discrepancy": glob("discrepancy/findings.json"), "discrepancy_evaluation": glob("discrepancy/evaluation.json"),
             "ddp": glob("ddp/*/summary.json"), "shift": glob("shift/*.json"),

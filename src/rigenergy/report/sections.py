@@ -29,6 +29,15 @@ THESIS_TABLE_4_1 = [
     ("NLPQL", "9.8 × 10⁻⁶", "64 s", "20 / 30", "10 / 10"),
 ]
 
+#: how the report says which interval the estimation reports (estimation.model_error, docs/validation.md)
+MODEL_ERROR_WORDS = {
+    "hessian": "from the measurement noise alone", "lack_of_fit": "inflated by the fit's lack of fit",
+    "cluster": "from the spread between open-clutch intervals (cluster sandwich)",
+    "jackknife": "from a jackknife over open-clutch intervals",
+    "max_lof_jackknife": "the wider of the lack-of-fit inflation and the jackknife over open-clutch intervals",
+    "max_lof_cluster": "the wider of the lack-of-fit inflation and the spread between open-clutch intervals"}
+#: how the report names the sources of evaluation logs
+RIG_LABELS = {"own": "project's rig", "variant": "variant rig", "pybamm": "PyBaMM cells"}
 PARAMETER_SYMBOLS = {"inertia_kgm2": "J", "coulomb_friction_Nm": "T_c", "viscous_friction_Nms_per_rad": "ν"}
 
 SIGNAL_LABELS = {"voltage": "battery voltage (V)", "soc": "SOC (%-points)", "current": "battery current (A)",
@@ -163,8 +172,32 @@ def _agreement(runs) -> str:
     return f"The runs ({methods}) end in different optima: the final objectives differ by up to {num(spread, 'share')}."
 
 
-def estimation_section(transmission_file, timings_file=None) -> dict | None:
-    """Transmission estimation: the estimate, our Table 4.1 beside the thesis'."""
+def _coverage_table(coverage_file) -> tuple[str, dict] | None:
+    """How often the 95 % intervals held the truth on rig logs of drawn truth (results/estimation/
+    coverage.json): a sentence and a table per rig and parameter."""
+    cov = maybe(coverage_file) if coverage_file else None
+    if not cov:
+        return None
+    rows = [[RIG_LABELS.get(rig, rig), PARAMETER_SYMBOLS.get(k, k), p["covered"], p["cases"], p["coverage_pct"] / 100.0,
+             p["mean_abs_error"], p["mean_half_width"]]
+            for rig, r in cov["rigs"].items() for k, p in r["parameters"].items()]
+    said = "; ".join(f"{RIG_LABELS.get(rig, rig)} {num(r['coverage_pct'] / 100.0, 'share')} of "
+                     f"{num(sum(p['cases'] for p in r['parameters'].values()), 'count')} intervals"
+                     for rig, r in cov["rigs"].items())
+    how = MODEL_ERROR_WORDS.get(cov["model_error"], cov["model_error"])
+    sentence = (f"Do the intervals hold the truth? On rig logs of known, drawn truth ({num(cov['seeds'], 'count')} "
+                f"cases per rig; intervals {how}), the share of 95 % intervals that held the truth: {said} (goal "
+                f"{cov['goal_coverage_pct']:g} %).")
+    return sentence, table("estimation_coverage", "Coverage of the 95 % intervals on rig logs of drawn truth "
+                           "(errors and half-widths relative to the truth)",
+                           [C("Rig"), C("Parameter"), C("Covered", "count"), C("Cases", "count"),
+                            C("Coverage", "share"), C("Mean |error|", "share"), C("Mean half-width", "share")],
+                           rows, source="results/estimation/coverage.json")
+
+
+def estimation_section(transmission_file, timings_file=None, coverage_file=None) -> dict | None:
+    """Transmission estimation: the estimate, our Table 4.1 beside the thesis', and (when computed)
+    the coverage of its intervals."""
     r = maybe(transmission_file)
     if not r:
         return None
@@ -204,8 +237,13 @@ def estimation_section(transmission_file, timings_file=None) -> dict | None:
     ]
     answer = (f"Transmission estimate: motor-speed RMS error {num(r['rms_rpm_nominal'], 'speed_rpm')} → "
               f"{num(r['rms_rpm'], 'speed_rpm')} (the thesis reports only normalised objectives).")
+    tables = _estimation_tables(r, times)
+    coverage = _coverage_table(coverage_file)
+    if coverage:
+        paras.insert(1, coverage[0])
+        tables = [*tables, coverage[1]]
     return {"anchor": "estimation", "heading": "Transmission parameter estimation", "lead": lead, "paragraphs": paras,
-            "answers": [("validation", answer)], "tables": _estimation_tables(r, times),
+            "answers": [("validation", answer)], "tables": tables,
             "figures": [fig("transmission_convergence", "Convergence of every method",
                             "Objective and each parameter per evaluation (thesis Figures 4.7-4.12)."),
                         fig("transmission_objective_map", "The objective around the estimate",
@@ -243,17 +281,15 @@ def torque_converter_section(files: dict) -> dict | None:
                              source="results/validation/torque_converter/<id>.json")]}
 
 
-def stage_sections(quality=(), battery=(), transmission=None, timings=None, torque_converter=()) -> list[dict]:
+def stage_sections(quality=(), battery=(), transmission=None, timings=None, torque_converter=(),
+                   coverage=None) -> list[dict]:
     """The sections of the stages before the duty-cycle breakdown, in DAG order (missing ones left out)."""
     return [s for s in (data_section(_by_log(quality, ".quality.json")), battery_section(_by_log(battery, ".json")),
-                        estimation_section(transmission, timings),
+                        estimation_section(transmission, timings, coverage),
                         torque_converter_section(_by_log(torque_converter, ".json"))) if s]
 
 
 # ----------------------------------------------------------------------------- discrepancy
-
-RIG_LABELS = {"own": "project's rig", "variant": "variant rig", "pybamm": "PyBaMM cells"}
-
 
 def _evaluation_table(evaluation_file) -> dict | None:
     """The acceptance criteria per source of logs (evaluation.json ``rigs``; an older file without it:

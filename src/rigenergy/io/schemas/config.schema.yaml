@@ -187,7 +187,7 @@ properties:
       model_error:
         enum: [hessian, lack_of_fit, cluster, jackknife, max_lof_jackknife, max_lof_cluster]
         description: "the reported 95 % interval (docs/validation.md; measured by rule estimation_coverage)"
-      coverage_in_report: {type: boolean, default: false, description: "run rule estimation_coverage (about 4 min) with the study targets (validation_targets, rule all); the HTML report does not read it yet"}
+      coverage_in_report: {type: boolean, default: false, description: "run rule estimation_coverage (about 4 min) with the study targets (rule all and report); the report's estimation section then shows the coverage"}
       coverage:
         type: object
         additionalProperties: false
