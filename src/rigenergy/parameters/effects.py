@@ -45,7 +45,8 @@ EFFECTS: dict[str, Effect] = {e.id: e for e in [
     Effect("resistance_growth", "plant", "fraction", "internal resistance above the table: R = R_table (1 + m)",
            _scale("battery.resistance_scale")),
     Effect("rc_polarisation", "plant", "fraction of R0",
-           f"an RC pair with R1 = m R0 and a {RC_TAU_S:g} s time constant",
+           f"an RC pair with R1 = m R0 and a time constant tau ({RC_TAU_S:g} s unless given; the discrepancy "
+           "workflow fits it, 5-600 s)",
            _set("battery.rc_r1_fraction", **{"battery.rc_tau_s": RC_TAU_S})),
     Effect("resistance_low_soc", "plant", "gain",
            f"R0 x (1 + m (({LOW_SOC_KNEE_PCT:g} - SOC)/{LOW_SOC_KNEE_PCT:g})^2) below {LOW_SOC_KNEE_PCT:g} % SOC, "
@@ -69,6 +70,10 @@ EFFECTS: dict[str, Effect] = {e.id: e for e in [
     Effect("auxiliary_load", "plant", "W", "an unmodelled constant auxiliary consumer", _add("aux_power_W")),
     Effect("grade_error", "sensor", "fraction", "the logged (surveyed) grade is off by a factor: logged = true (1 + m)"),
     Effect("current_sensor_offset", "sensor", "A", "the logged pack current reads m too high (the BMS counts it too)"),
+    # --- battery / sensor side, issue 13 (helper cbatt)
+    Effect("voltage_sensor_gain", "sensor", "fraction",
+           "the logged pack voltage is off by a factor: logged = true (1 + m) (the current model's "
+           "power / voltage uses the logged voltage too)"),
 ]}
 
 

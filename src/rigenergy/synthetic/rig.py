@@ -128,7 +128,7 @@ def logger_table(scenario: Scenario, log: dict, cycle: Cycle, result, rng: np.ra
         "motor_speed_rpm": s["motor_speed_radps"] * RADPS_TO_RPM,
         "motor_torque_Nm": s["motor_torque_Nm"],
         "lockup_clutch": (s["lockup_engaged"] >= 0.5).astype(float),
-        "battery_voltage_V": s["battery_voltage_V"],
+        "battery_voltage_V": s["battery_voltage_V"] * (1.0 + effects.get("voltage_sensor_gain", 0.0)),
         "battery_current_A": current,
         "battery_soc_pct": bms,
         "battery_temp_C": s["battery_temp_C"],

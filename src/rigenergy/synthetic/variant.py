@@ -16,7 +16,8 @@ and integration, and makes structurally different choices wherever a real machin
   two RC pairs with their own time constants, a lumped thermal model, the current solved from the
   power each step;
 - **optional truths beyond the model's vocabulary**: friction on the turbine (gearbox input)
-  shaft, a voltage-sensor gain, an additive grade-sensor bias;
+  shaft, an additive grade-sensor bias, a Butler-Volmer (asinh) charge-transfer overpotential of
+  the cells; a voltage-sensor gain (in the vocabulary since issue 13, logged = true (1 + gain));
 - **bench logs from a cycler**: current pulses of 200-420 A with rests and charge pulses while
   the machine stands still.
 
@@ -34,6 +35,7 @@ import numba
 import numpy as np
 import yaml
 
+from rigenergy.components.ageing import R_GAS_J_PER_MOL_K, ZERO_C_IN_K
 from rigenergy.components.driveline import topology, wheel_equivalent_mass_kg
 from rigenergy.components.motor import EfficiencyMap
 from rigenergy.io.files import write_text
@@ -69,6 +71,9 @@ class VariantTruth:
     voltage_gain: float = 0.0                 # logged voltage = true (1 + gain)
     grade_bias_pct: float = 0.0               # logged grade = true + bias (%-points)
     rc_pairs: tuple = ((35.0,),)              # time constants (s) of the RC pairs of rc_polarisation
+    # a charge-transfer overpotential outside the vocabulary (Butler-Volmer, symmetric, alpha = 0.5):
+    # eta = (2 R T / F) asinh(i_cell / (2 i0)) per cell; i0 the exchange current per cell (A; 0: none)
+    bv_exchange_A: float = 0.0
     bms_offset_max_pct: float = 2.0           # the BMS starts off by U(-max, max) %-points
 
 
@@ -221,22 +226,38 @@ def _r_cell(soc, temp, r_soc, r_temp, r_grid):
             + a * ((1 - c) * r_grid[ti + 1, si] + c * r_grid[ti + 1, si + 1]))
 
 
+FARADAY_C_PER_MOL = 96485.33212
+
+
 @numba.njit(cache=True)
 def _battery(power, p, ocv_soc, ocv_cell, r_soc, r_temp, r_grid, taus, rc_frac, out):
-    """Pack from the demanded DC power (W, + = discharge); ``out`` rows: current, voltage, SOC, temperature."""
-    ns, npar, q_as, soc, temp, amb, c_th, r_th, r_scale, dt = p
+    """Pack from the demanded DC power (W, + = discharge); ``out`` rows: current, voltage, SOC, temperature.
+    With an exchange current ``bv_i0`` > 0 the cells add a Butler-Volmer overpotential, linearised
+    about the previous step's current (a 2 ms step)."""
+    ns, npar, q_as, soc, temp, amb, c_th, r_th, r_scale, dt, bv_i0, bv_v_per_k = p
     v_rc = np.zeros(taus.shape[0])
+    i_prev = 0.0
     for k in range(power.shape[0]):
         e = ns * np.interp(soc, ocv_soc, ocv_cell)
         r0 = ns / npar * r_scale * 1e-3 * _r_cell(soc, temp, r_soc, r_temp, r_grid)
         e_src = e - np.sum(v_rc)
-        disc = e_src * e_src - 4.0 * r0 * power[k]
-        i = (e_src - np.sqrt(max(disc, 0.0))) / (2.0 * r0)
-        u = e_src - r0 * i
+        r_eff = r0
+        if bv_i0 > 0.0:  # eta(i) ~ eta(i_prev) + eta'(i_prev) (i - i_prev)
+            a = ns * bv_v_per_k * (temp + ZERO_C_IN_K)
+            x = i_prev / npar / (2.0 * bv_i0)
+            slope = a / np.sqrt(1.0 + x * x) / (2.0 * bv_i0 * npar)
+            e_src = e_src - (a * np.arcsinh(x) - slope * i_prev)
+            r_eff = r0 + slope
+        disc = e_src * e_src - 4.0 * r_eff * power[k]
+        i = (e_src - np.sqrt(max(disc, 0.0))) / (2.0 * r_eff)
+        u = e_src - r_eff * i
+        i_prev = i
         for j in range(taus.shape[0]):
             d = np.exp(-dt / taus[j])
             v_rc[j] = d * v_rc[j] + (1.0 - d) * rc_frac[j] * r0 * i
         heat = r0 * i * i + np.sum(v_rc * i)
+        if bv_i0 > 0.0:
+            heat += (e - np.sum(v_rc) - r0 * i - u) * i  # the overpotential's loss
         temp += dt * (heat - (temp - amb) / r_th) / c_th
         soc -= 100.0 * i * dt / q_as
         out[0, k] = i
@@ -250,7 +271,9 @@ def battery_series(power_W: np.ndarray, v: Vehicle, truth: VariantTruth, soc0: f
     b = v.battery
     eff = truth.effects
     q_as = b.capacity_Ah * (1.0 - eff.get("capacity_fade", 0.0)) * S_PER_H
-    p = np.array([b.cells_in_series, b.cells_in_parallel, q_as, soc0, temp0, amb, THERMAL_J_PER_K, THERMAL_K_PER_W, b.resistance_scale * (1.0 + eff.get("resistance_growth", 0.0)), DT_S])
+    p = np.array([b.cells_in_series, b.cells_in_parallel, q_as, soc0, temp0, amb, THERMAL_J_PER_K, THERMAL_K_PER_W,
+                  b.resistance_scale * (1.0 + eff.get("resistance_growth", 0.0)), DT_S, truth.bv_exchange_A,
+                  2.0 * R_GAS_J_PER_MOL_K / FARADAY_C_PER_MOL])
     rc = eff.get("rc_polarisation", 0.0)
     taus = np.array(truth.rc_pairs[0] if rc else (1.0,), dtype=float)
     frac = np.full(len(taus), rc / len(taus) if rc else 0.0)

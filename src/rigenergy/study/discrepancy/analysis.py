@@ -53,6 +53,8 @@ def rejection(fit: dict, excess: dict, settings: Settings) -> dict | None:
     if fit.get("id") in CANDIDATES and _at_bound(fit["id"], fit.get("value", 0.0)):
         # a fit on its physical bound is not a magnitude but a sign that the shape does not fit
         return {"reason": "at_bound", "bound": fit["value"]}
+    if fit.get("shape_at_bound"):  # the same for a shaped candidate's second parameter
+        return {"reason": "at_bound", "bound": fit["shape"], "parameter": CANDIDATES[fit["id"]].shape[0]}
     by = fit.get("gain_by_signal", {})
     change = fit.get("joint_change", by)
     worse = {sig: -g for sig, g in change.items() if -g > settings.consistency}
@@ -148,7 +150,7 @@ def _name_effects(search: Search, settings: Settings) -> tuple[dict, list, list,
             lo, hi = CANDIDATES[f["id"]].bounds
             if f["gain"] <= settings.margin or f["at_bound"] and abs(f["value"]) < 1e-3 * (hi - lo):
                 break
-            f = dict(f, joint_change=search.joint_change(f["id"], f["value"], accepted))
+            f = dict(f, joint_change=search.joint_change(f["id"], f["value"], accepted, f.get("shape")))
             reason = rejection(f, excess, settings)
             if reason is None:
                 best = f
@@ -159,10 +161,13 @@ def _name_effects(search: Search, settings: Settings) -> tuple[dict, list, list,
         if best is None:
             break
         rivals = [f["id"] for f in fits if f is not best and f["gain"] >= (1.0 - settings.ambiguity) * best["gain"]]
-        before = dict(accepted)
+        before, shapes_before = dict(accepted), dict(search.shape)
         accepted[best["id"]] = best["value"]
+        if "shape" in best:
+            search.shape[best["id"]] = best["shape"]
         refit_jointly(search, accepted, settings.refit_passes)
         if _at_bound(best["id"], accepted[best["id"]]):  # the joint refit pushed it onto a bound
+            search.shape = shapes_before
             rejected.append({"round": len(rounds) - 1, "id": best["id"], "gain": best["gain"],
                              "value": accepted[best["id"]], "gain_by_signal": best["gain_by_signal"],
                              "reason": "at_bound", "bound": accepted[best["id"]]})
@@ -191,7 +196,8 @@ def _final_ambiguity(search: Search, named: list[dict], accepted: dict, settings
                 rivals.append({"id": cid, "gain": g})
         # the value of the joint fit; its uncertainty from the folds with the others at their final values
         out.append(dict(e, value=accepted[e["id"]], uncertainty=final["uncertainty"],
-                        ambiguous_with=[r["id"] for r in rivals], gain_alone_last=own, rivals=rivals))
+                        ambiguous_with=[r["id"] for r in rivals], gain_alone_last=own, rivals=rivals,
+                        **({"shape": search.shape[e["id"]]} if e["id"] in search.shape else {})))
     return out
 
 
@@ -205,7 +211,7 @@ def run_analysis(logs: list[tuple], settings: Settings = Settings()) -> Analysis
     # the model before and after every added effect
     steps = [dict()]
     for i in range(len(named)):
-        steps.append({e["id"]: accepted[e["id"]] for e in named[:i + 1]})
+        steps.append(search.with_shapes({e["id"]: accepted[e["id"]] for e in named[:i + 1]}))
     res_steps = [search.evaluate(vals, SIGNALS) for vals in steps]
     return Analysis(settings, prepared, search, accepted, named, rounds, rejected, steps, res_steps)
 
@@ -259,7 +265,8 @@ def _effect_findings(a: Analysis, li: int, sig_out: dict, partial: bool) -> list
         g0 = sig_out[main]["gap_before"] if main in sig_out else 0.0
         g_prev = prev[main]["gap"] if main in prev else 0.0
         g_after = after[main]["gap"] if main in after else 0.0
-        effs.append({"id": e["id"], "params": {"magnitude": e["value"], "unit": EFFECTS[e["id"]].unit},
+        effs.append({"id": e["id"], "params": {"magnitude": e["value"], "unit": EFFECTS[e["id"]].unit,
+                                               **shape_params(e)},
                      "uncertainty": {"magnitude": e["uncertainty"]},
                      "main_signal": main,
                      "rms_after": {sig: s["rms"] for sig, s in after.items()},
@@ -269,6 +276,14 @@ def _effect_findings(a: Analysis, li: int, sig_out: dict, partial: bool) -> list
                      "heldout_gain": e["gain"], "heldout_gain_this_log": e["gain_by_log"].get(lg.log_id, 0.0),
                      "ambiguous_with": e["ambiguous_with"], "partial": partial})
     return effs
+
+
+def shape_params(e: dict) -> dict:
+    """A shaped effect's second parameter by name (``rc_polarisation``: ``{"tau_s": ...}``; else empty)."""
+    c = CANDIDATES[e["id"]]
+    if c.shape is None or "shape" not in e:
+        return {}
+    return {c.shape[0].removeprefix(e["id"] + "_"): e["shape"]}
 
 
 def _at_bound(eid: str, value: float) -> bool:
@@ -339,7 +354,7 @@ def findings(a: Analysis) -> dict:
     effects = [{"id": e["id"], "value": e["value"], "uncertainty": e["uncertainty"], "unit": EFFECTS[e["id"]].unit,
                 "heldout_gain": e["gain"], "gain_by_signal": e["gain_by_signal"], "gain_by_log": e["gain_by_log"],
                 "ambiguous_with": e["ambiguous_with"], "partial": any_structured or _at_bound(e["id"], e["value"]),
-                "at_bound": _at_bound(e["id"], e["value"])} for e in named]
+                "at_bound": _at_bound(e["id"], e["value"]), **shape_params(e)} for e in named]
     verdict = "unexplained_residual" if any_structured else ("explained" if named else "no_missing_effect")
     if any(e["at_bound"] for e in effects):
         verdict = "unexplained_residual"
@@ -382,6 +397,7 @@ PLAIN = {
     "resistance_growth": lambda m, u: f"internal resistance {100 * (1 + m):.0f} +/- {100 * u:.0f} % of the table",
     "auxiliary_load": lambda m, u: f"an unmodelled constant consumer of {m / 1000:.2f} +/- {u / 1000:.2f} kW",
     "current_sensor_offset": lambda m, u: f"the logged current reads {m:.2f} +/- {u:.2f} A too high",
+    "voltage_sensor_gain": lambda m, u: f"the logged voltage reads {100 * m:.2f} +/- {100 * u:.2f} % too high",
 }
 REGION_LABELS = {"soc_pct": ("SOC", "%"), "temperature_C": ("battery temperature", "degC"),
                  "current_A": ("battery current", "A"), "speed_kmh": ("speed", "km/h"), "grade_pct": ("grade", "%")}
@@ -427,6 +443,8 @@ def summary_sentences(sig_out: dict, effs: list[dict], verdict: str, rejected: l
         m, u = e["params"]["magnitude"], e["uncertainty"]["magnitude"]
         fin = [float(x) if isinstance(x, (int, float)) else float("nan") for x in (m, u)]
         plain = PLAIN.get(e["id"], lambda m, u: f"{EFFECTS[e['id']].meaning}")(*fin)
+        if "tau_s" in e["params"]:
+            plain += f"; fitted time constant {_num(e['params']['tau_s'], '.0f')} s"
         text = (f"Best explained by {e['id'].replace('_', ' ')}: {_num(m, '.4g')} +/- {_num(u, '.2g')} "
                 f"{e['params']['unit']} ({plain}){alt}.")
         if sig in LABELS and so.get("rms_before") is not None:

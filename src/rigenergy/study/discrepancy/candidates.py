@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from rigenergy.study.discrepancy.settings import CANDIDATES, Settings
+from rigenergy.study.discrepancy.settings import CANDIDATES, SHAPE_PENALTY, Settings
 from rigenergy.study.discrepancy.signals import (SIGNALS, LogInputs, block_index, noise_rms, predict, residuals,
                                                  signal_stats)
 
@@ -43,6 +43,16 @@ class Search:
                 self.n[sig] = self.n.get(sig, 0) + x.shape[1]
         self.base_res = base
         self.cache = {}
+        self.shape = {}  # candidate id -> its fitted shape parameter (e.g. the RC pair's time constant)
+
+    def with_shapes(self, values: dict) -> dict:
+        """``values`` with the shape parameter of every shaped candidate in it (unless given)."""
+        out = dict(values)
+        for cid in values:
+            c = CANDIDATES.get(cid)
+            if c is not None and c.shape is not None and c.shape[0] not in out:
+                out[c.shape[0]] = self.shape.get(cid, _shape_default(c))
+        return out
 
     def block_scores(self, res_per_log: list[dict], signals) -> tuple[np.ndarray, dict]:
         """(B, K) total score (sum over signals of SSE / (noise^2 N_signal)) and per (log, signal) parts."""
@@ -62,14 +72,21 @@ class Search:
                 total = sc if total is None else total + sc
         return total, parts
 
-    def joint_change(self, cid: str, value: float, accepted: dict) -> dict:
+    def joint_change(self, cid: str, value: float, accepted: dict, shape: float | None = None) -> dict:
         """{signal: decrease of the mean squared residual (noise variances per sample, all logs)} when
-        ``cid`` = ``value`` joins the accepted effects and all are refitted jointly (:func:`refit_jointly`)."""
+        ``cid`` = ``value`` (with its ``shape`` parameter) joins the accepted effects and all are
+        refitted jointly (:func:`refit_jointly`)."""
+        saved = dict(self.shape)
+        if shape is not None:
+            self.shape[cid] = shape
         new = {**accepted, cid: value}
         refit_jointly(self, new, self.s.refit_passes)
         signals = set(CANDIDATES[cid].signals).union(*(CANDIDATES[k].signals for k in accepted))
+        self.shape, trial = saved, dict(self.shape)
         _, before = self.block_scores(self.evaluate(dict(accepted), signals), signals)
+        self.shape = trial
         _, after = self.block_scores(self.evaluate(new, signals), signals)
+        self.shape = saved
         out = {}
         for (lid, sig), sc in before.items():
             out[sig] = out.get(sig, 0.0) + float(sc[0].sum() - after[(lid, sig)][0].sum())
@@ -84,14 +101,16 @@ class Search:
         return out
 
     def evaluate(self, values: dict, signals) -> list[dict]:
-        """Residuals of every log with effect magnitudes ``values`` (only ``signals`` computed)."""
+        """Residuals of every log with effect magnitudes ``values`` (only ``signals`` computed; the
+        shaped candidates' shape parameters from :meth:`with_shapes`)."""
+        values = self.with_shapes(values)
         return [residuals(lg, predict(lg, values, signals)) for lg in self.logs]
 
     def fit(self, cid: str, accepted: dict) -> dict:
         """Fit and cross-validate candidate ``cid`` on top of ``accepted`` (cached: a fit only
         depends on the accepted effects that move one of its signals)."""
         c = CANDIDATES[cid]
-        key = (cid, tuple(sorted((k, round(v, 12)) for k, v in accepted.items()
+        key = (cid, tuple(sorted((k, round(v, 12), round(self.shape.get(k, 0.0), 9)) for k, v in accepted.items()
                                  if set(CANDIDATES[k].signals) & set(c.signals))))
         if key not in self.cache:
             self.cache[key] = self._fit(cid, accepted)
@@ -104,7 +123,12 @@ class Search:
         if c.bounds[0] < 0.0 < c.bounds[1] and 0.0 not in grid:
             grid = np.sort(np.append(grid, 0.0))
         signals = set(c.signals)  # the accepted effects are part of every prediction
-        values = {**accepted, cid: grid}
+        m = len(grid)
+        sgrid = _shape_grid(c)
+        if sgrid is None:
+            values = {**accepted, cid: grid}
+        else:  # magnitude x shape on one grid, one batched evaluation (rows: shape-major)
+            values = {**accepted, cid: np.tile(grid, len(sgrid)), c.shape[0]: np.repeat(sgrid, m)}
         sc, parts = self.block_scores(self.evaluate(values, signals), signals)
         sc0, parts0 = self.block_scores(self.evaluate(dict(accepted), signals), signals)
         if sc is None:
@@ -116,11 +140,21 @@ class Search:
             train = np.delete(np.arange(self.K), k)
             jt = sc[:, train].sum(axis=1)
             b = int(np.argmin(jt))
-            folds.append(_refine(grid, jt))
+            folds.append(_refine(grid, jt[(b // m) * m:(b // m + 1) * m]))
             gain += sc0[k] - sc[b, k]
             for key in parts:
                 gain_parts[key] += parts0[key][0, k] - parts[key][b, k]
-        value = _refine(grid, sc.sum(axis=1))
+        shape = None
+        if sgrid is None:
+            value = _refine(grid, sc.sum(axis=1))
+        else:  # the shape refined by a parabola in its logarithm, then the magnitude at that shape
+            prof = sc.sum(axis=1).reshape(len(sgrid), m).min(axis=1)
+            shape = float(np.exp(_refine(np.log(sgrid), prof)))
+            sc_s, _ = self.block_scores(self.evaluate({**accepted, cid: grid, c.shape[0]: shape}, signals), signals)
+            value = _refine(grid, sc_s.sum(axis=1))
+            gain -= SHAPE_PENALTY * self.s.margin  # the second parameter pays for itself
+            for key in gain_parts:  # (spread over the parts by their share)
+                gain_parts[key] -= SHAPE_PENALTY * self.s.margin / len(gain_parts)
         folds = np.array(folds)
         unc = float(np.sqrt((self.K - 1) / self.K * np.sum((folds - folds.mean()) ** 2)))
         # a step of the grid is the resolution of the fold fits: never claim better than a tenth of it
@@ -129,10 +163,28 @@ class Search:
         for (lid, sig), g in gain_parts.items():
             by_signal[sig] = by_signal.get(sig, 0.0) + g
             by_log[lid] = by_log.get(lid, 0.0) + g
-        return {"id": cid, "gain": float(gain), "value": value, "uncertainty": unc, "signals": sorted(signals),
-                "gain_by_signal": by_signal, "gain_by_log": by_log, "at_bound": bool(
-                    abs(value - c.bounds[0]) < 1e-3 * (c.bounds[1] - c.bounds[0])
-                    or abs(value - c.bounds[1]) < 1e-3 * (c.bounds[1] - c.bounds[0]))}
+        out = {"id": cid, "gain": float(gain), "value": value, "uncertainty": unc, "signals": sorted(signals),
+               "gain_by_signal": by_signal, "gain_by_log": by_log, "at_bound": bool(
+                   abs(value - c.bounds[0]) < 1e-3 * (c.bounds[1] - c.bounds[0])
+                   or abs(value - c.bounds[1]) < 1e-3 * (c.bounds[1] - c.bounds[0]))}
+        if shape is not None:
+            out["shape"] = shape
+            out["shape_at_bound"] = bool(min(abs(np.log(shape / c.shape[1])), abs(np.log(shape / c.shape[2])))
+                                         < 1e-3 * np.log(c.shape[2] / c.shape[1]))
+        return out
+
+
+def _shape_grid(c) -> np.ndarray | None:
+    """The log-spaced grid of a shaped candidate's second parameter (None: a one-parameter candidate)."""
+    if c.shape is None:
+        return None
+    _, lo, hi, n = c.shape
+    return np.geomspace(lo, hi, int(n))
+
+
+def _shape_default(c) -> float:
+    """The shape parameter of a shaped candidate before it is fitted: its grid's geometric middle."""
+    return float(np.sqrt(c.shape[1] * c.shape[2]))
 
 
 def refit_jointly(search: Search, accepted: dict, passes: int) -> None:
@@ -145,9 +197,15 @@ def refit_jointly(search: Search, accepted: dict, passes: int) -> None:
     for _ in range(passes):
         moved = 0.0
         for eid in list(accepted):
-            lo, hi = CANDIDATES[eid].bounds
-            new = search.fit(eid, {k: v for k, v in accepted.items() if k != eid})["value"]
+            c = CANDIDATES[eid]
+            lo, hi = c.bounds
+            fit = search.fit(eid, {k: v for k, v in accepted.items() if k != eid})
+            new = fit["value"]
             moved = max(moved, abs(new - accepted[eid]) / (hi - lo))
             accepted[eid] = new
+            if "shape" in fit:
+                old = search.shape.get(eid, fit["shape"])
+                moved = max(moved, abs(np.log(fit["shape"] / old)) / np.log(c.shape[2] / c.shape[1]))
+                search.shape[eid] = fit["shape"]
         if moved < 1e-4:
             return

@@ -28,12 +28,24 @@ class Candidate:
     bounds: tuple[float, float]
     signals: tuple[str, ...]
     unit: str = ""
+    #: a second (shape) parameter fitted with the magnitude: (values key, lower bound, upper bound,
+    #: grid points on a log scale); it pays :data:`SHAPE_PENALTY` margins of held-out gain
+    shape: tuple | None = None
+
+
+#: Held-out gain a candidate pays per parameter beyond its magnitude, in margins (the margin is the
+#: gain an effect-free log's best one-parameter fit reaches at most, times two: a second parameter
+#: may buy about as much again).
+SHAPE_PENALTY = 1.0
+#: Key of the RC pair's fitted time constant in the effect values (s).
+RC_TAU_KEY = "rc_polarisation_tau_s"
 
 
 CANDIDATES: dict[str, Candidate] = {c.id: c for c in [
     Candidate("capacity_fade", (0.0, 0.4), ("voltage", "soc")),
     Candidate("resistance_growth", (0.0, 1.5), ("voltage",)),
-    Candidate("rc_polarisation", (0.0, 1.5), ("voltage",)),
+    # the RC pair's time constant is fitted too (5-600 s, 9 log-spaced values refined by a parabola)
+    Candidate("rc_polarisation", (0.0, 1.5), ("voltage",), shape=(RC_TAU_KEY, 5.0, 600.0, 9)),
     Candidate("resistance_low_soc", (0.0, 8.0), ("voltage",)),
     Candidate("resistance_temperature", (0.0, 0.1), ("voltage",)),
     Candidate("ocv_hysteresis", (0.0, 0.04), ("voltage",)),
@@ -44,6 +56,8 @@ CANDIDATES: dict[str, Candidate] = {c.id: c for c in [
     Candidate("auxiliary_load", (0.0, 6000.0), ("current",)),
     Candidate("grade_error", (-0.3, 0.3), ("torque",)),
     Candidate("current_sensor_offset", (-10.0, 10.0), ("voltage", "soc", "current")),
+    # --- battery / sensor side, issue 13 (helper cbatt)
+    Candidate("voltage_sensor_gain", (-0.05, 0.05), ("voltage", "current")),
 ]}
 for _c in CANDIDATES.values():
     assert _c.id in EFFECTS, _c.id

@@ -37,7 +37,7 @@ from rigenergy.parameters.vehicle import Vehicle, batched, get_value, with_value
 from rigenergy.simulation.cycle import Cycle
 from rigenergy.simulation.qss import simulate_qss
 from rigenergy.study.discrepancy.chain import SOC0_WINDOW_S, bms_model, ocv_slope_V_per_pct, profile_offset
-from rigenergy.study.discrepancy.settings import Settings
+from rigenergy.study.discrepancy.settings import RC_TAU_KEY, Settings
 from rigenergy.study.estimation.transmission import TransmissionProblem, transmission_data
 from rigenergy.study.ingest.kind import log_source
 from rigenergy.units import KMH_PER_MPS, S_PER_H
@@ -327,11 +327,11 @@ def _battery_signals(log: LogInputs, values: dict, nb: int) -> dict:
         e = e + h_v * float(b.cells_in_series) * h
     rc = _col(values, "rc_polarisation", nb)
     if np.any(rc):
-        d = np.exp(-np.median(log.dt[log.dt > 0]) / RC_TAU_S) if np.any(log.dt > 0) else 1.0
-        x = r0 * i_true
-        v_rc = lfilter([0.0, 1.0 - d], [1.0, -d], x, axis=1)
-        e = e - rc * v_rc
+        e = e - rc * _rc_voltage(log, r0 * i_true, values.get(RC_TAU_KEY, RC_TAU_S), nb)
     u = e - r0 * i_true
+    gain = _col(values, "voltage_sensor_gain", nb)
+    if np.any(gain):  # the logger's voltage: true (1 + m)
+        u = u * (1.0 + gain)
     # the BMS: its own count (of the measured current, nominal capacity), anchored to the model SOC
     target = np.ascontiguousarray(soc)
     out = np.empty((ns, n))
@@ -339,9 +339,29 @@ def _battery_signals(log: LogInputs, values: dict, nb: int) -> dict:
     # the other documented BMS: pure coulomb counting (no pull; independent of the model's SOC)
     out_c = np.empty((1, n))
     _bms_emulate(target[:1], log.bms_step, np.zeros(n), log.seg_start, log.soc_bms, out_c)
+    slope = ocv_slope_V_per_pct(b, np.clip(soc, 0.0, 100.0))
+    if np.any(gain):
+        slope = slope * (1.0 + gain)
     return {"soc_coulomb": np.broadcast_to(out_c, (nb, n)),"voltage": np.broadcast_to(u, (nb, n)), "soc": np.broadcast_to(out, (nb, n)),
             "soc_model": np.broadcast_to(soc, (nb, n)),
-            "voltage_slope": np.broadcast_to(ocv_slope_V_per_pct(b, np.clip(soc, 0.0, 100.0)), (nb, n))}
+            "voltage_slope": np.broadcast_to(slope, (nb, n))}
+
+
+def _rc_voltage(log: LogInputs, x: np.ndarray, tau_s, nb: int) -> np.ndarray:
+    """Voltage (B, T) of one RC pair driven by ``x`` = R0 i (rows 1 or B) with time constant(s)
+    ``tau_s`` (scalar or (B,)): one first-order filter per distinct time constant."""
+    d0 = float(np.median(log.dt[log.dt > 0])) if np.any(log.dt > 0) else None
+    tau = np.broadcast_to(np.asarray(tau_s, float).ravel(), (nb,))
+    taus = np.unique(tau)
+    if len(taus) == 1:
+        d = np.exp(-d0 / float(taus[0])) if d0 else 1.0
+        return lfilter([0.0, 1.0 - d], [1.0, -d], x, axis=1)
+    out = np.empty((nb, x.shape[1]))
+    for tk in taus:
+        rows = tau == tk
+        d = np.exp(-d0 / float(tk)) if d0 else 1.0
+        out[rows] = lfilter([0.0, 1.0 - d], [1.0, -d], x[rows] if x.shape[0] == nb else x[:1], axis=1)
+    return out
 
 
 def _current_signal(log: LogInputs, values: dict, nb: int) -> np.ndarray:
@@ -351,6 +371,9 @@ def _current_signal(log: LogInputs, values: dict, nb: int) -> np.ndarray:
     p_dc = dc_power_W(emap.electrical_power_W(log.motor_t, log.motor_w), v.inverter_efficiency)
     p_dc = np.where(log.motor_w > 0.5, p_dc, np.where(np.abs(log.motor_t) > 1.0, p_dc, 0.0))
     aux = (float(v.aux_power_W) + _col(values, "auxiliary_load", nb)) / float(v.dcdc_efficiency)
+    gain = _col(values, "voltage_sensor_gain", nb)
+    if np.any(gain):  # the true voltage is the logged one / (1 + m)
+        return (p_dc[None, :] + aux) * (1.0 + gain) / log.voltage[None, :] + _col(values, "current_sensor_offset", nb)
     return (p_dc[None, :] + aux) / log.voltage[None, :] + _col(values, "current_sensor_offset", nb)
 
 

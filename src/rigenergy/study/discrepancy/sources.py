@@ -29,11 +29,17 @@ VARIANT_SINGLES = [
     ("coulomb_friction_pump", {"coulomb_friction": 4.0}, {}),
     ("turbine_friction", {"gearbox_idle_loss": 5.0}, {"turbine_friction_Nm": 5.0}),
     ("grade_error", {"grade_error": 0.1}, {}),
+    # --- battery / sensor side, issue 13 (helper cbatt): the voltage-sensor gain is in the vocabulary now
+    ("voltage_sensor_gain", {"voltage_sensor_gain": 0.012}, {"voltage_gain": 0.012}),
 ]
 VARIANT_PAIRS = [("capacity_fade+auxiliary_load", {"capacity_fade": 0.12, "auxiliary_load": 1500.0}, {}),
                  ("resistance_growth+coulomb_friction", {"resistance_growth": 0.3, "coulomb_friction": 4.0}, {})]
 #: Outside the vocabulary: the right answer is ``unexplained_residual`` (names the signal and region).
-VARIANT_OUT = [("voltage_sensor_gain", {"voltage_gain": 0.012}), ("grade_bias", {"grade_bias_pct": 1.0})]
+#: ``butler_volmer``: a charge-transfer overpotential eta = (2RT/F) asinh(i_cell / (2 i0)) with i0 = 60 A per
+#: cell (about half the cell's table resistance at low current, 12 V at 400 A): no candidate has its shape.
+VARIANT_OUT = [("grade_bias", {"grade_bias_pct": 1.0}),
+               # --- battery side, issue 13 (helper cbatt)
+               ("butler_volmer", {"bv_exchange_A": 60.0})]
 #: Effects the variant rig applies through the plant or the logger (the rest of ``effects`` are
 #: translated by :func:`_truth`).
 _PLANT = ("capacity_fade", "resistance_growth", "rc_polarisation", "auxiliary_load", "current_sensor_offset",

@@ -47,7 +47,8 @@ def model_patch(findings: dict, vehicle: Vehicle) -> dict:
                                   "kind": EFFECTS[e["id"]].kind, "meaning": EFFECTS[e["id"]].meaning,
                                   "ambiguous_with": e["ambiguous_with"], "partial": e["partial"]}
                         for e in findings["effects"]},
-            "overrides": patch_overrides(vehicle, effects),
+            "overrides": {**patch_overrides(vehicle, effects),  # the RC pair's fitted time constant (issue 13)
+                          **{"battery.rc_tau_s": e["tau_s"] for e in findings["effects"] if "tau_s" in e}},
             "sensor_corrections": {k: v for k, v in effects.items() if EFFECTS[k].kind == "sensor"}}
 
 
