@@ -160,6 +160,7 @@ def _name_effects(search: Search, settings: Settings) -> tuple[dict, list, list,
         rounds.append([{k: f[k] for k in ("id", "gain", "value")} for f in fits])
         if best is None:
             break
+        best = _twin(best, fits, accepted, excess, search, settings)
         rivals = [f["id"] for f in fits if f is not best and f["gain"] >= (1.0 - settings.ambiguity) * best["gain"]]
         before, shapes_before = dict(accepted), dict(search.shape)
         accepted[best["id"]] = best["value"]
@@ -177,6 +178,39 @@ def _name_effects(search: Search, settings: Settings) -> tuple[dict, list, list,
             continue
         named.append(dict(best, ambiguous_with=rivals))
     return accepted, named, rounds, rejected
+
+
+#: Confounded twins (docs/discrepancy.md, "Twins"): a rival within the ambiguity band that shares the
+#: winner's main signal is named instead when the signals only it moves gain this many margins more
+#: (held-out, noise variances per sample) than the signals only the winner moves.
+TWIN_EVIDENCE_MARGINS = 0.2
+
+
+def _exclusive_gain(f: dict, other: dict) -> float:
+    """Held-out gain of fit ``f`` on the signals that candidate ``other`` does not move."""
+    theirs = set(CANDIDATES[other["id"]].signals)
+    return float(sum(g for sig, g in f.get("gain_by_signal", {}).items() if sig not in theirs))
+
+
+def _twin(best: dict, fits: list[dict], accepted: dict, excess: dict, search: Search, settings: Settings) -> dict:
+    """``best``, or its confounded twin: a rival with at least (1 - ambiguity) of its gain, sharing a
+    signal with it, whose exclusive signals carry :data:`TWIN_EVIDENCE_MARGINS` x margin more held-out
+    gain and which passes :func:`rejection`. Measured on the variant rig (a BMS that only counts, so the
+    SOC says nothing): a 3 A current-sensor offset and a 1760 W auxiliary load fit the current alike
+    (the load 0.1-0.2 noise variances better whichever is true); the offset's own voltage evidence
+    is +0.03 to +0.05 where it is true and -0.15 to -0.19 where the load is."""
+    for f in fits:
+        if f is best or f["gain"] < (1.0 - settings.ambiguity) * best["gain"] or f.get("at_bound"):
+            continue
+        if not set(CANDIDATES[f["id"]].signals) & set(CANDIDATES[best["id"]].signals):
+            continue
+        evidence = _exclusive_gain(f, best) - _exclusive_gain(best, f)
+        if evidence <= TWIN_EVIDENCE_MARGINS * settings.margin:
+            continue
+        f = dict(f, joint_change=search.joint_change(f["id"], f["value"], accepted, f.get("shape")))
+        if rejection(f, excess, settings) is None:
+            return dict(f, twin_of=best["id"], twin_evidence=evidence)
+    return best
 
 
 def _final_ambiguity(search: Search, named: list[dict], accepted: dict, settings: Settings) -> list[dict]:
@@ -274,7 +308,8 @@ def _effect_findings(a: Analysis, li: int, sig_out: dict, partial: bool) -> list
                      "improvement_pct": 100.0 * (1.0 - g_after / g_prev) if g_prev > 0 else 0.0,
                      "improvement_from_start_pct": 100.0 * (1.0 - g_after / g0) if g0 > 0 else 0.0,
                      "heldout_gain": e["gain"], "heldout_gain_this_log": e["gain_by_log"].get(lg.log_id, 0.0),
-                     "ambiguous_with": e["ambiguous_with"], "partial": partial})
+                     "ambiguous_with": e["ambiguous_with"], "partial": partial,
+                     **({"twin_of": e["twin_of"], "twin_evidence": e["twin_evidence"]} if "twin_of" in e else {})})
     return effs
 
 
@@ -354,7 +389,9 @@ def findings(a: Analysis) -> dict:
     effects = [{"id": e["id"], "value": e["value"], "uncertainty": e["uncertainty"], "unit": EFFECTS[e["id"]].unit,
                 "heldout_gain": e["gain"], "gain_by_signal": e["gain_by_signal"], "gain_by_log": e["gain_by_log"],
                 "ambiguous_with": e["ambiguous_with"], "partial": any_structured or _at_bound(e["id"], e["value"]),
-                "at_bound": _at_bound(e["id"], e["value"]), **shape_params(e)} for e in named]
+                "at_bound": _at_bound(e["id"], e["value"]), **shape_params(e),
+                **({"twin_of": e["twin_of"], "twin_evidence": e["twin_evidence"]} if "twin_of" in e else {})}
+               for e in named]
     verdict = "unexplained_residual" if any_structured else ("explained" if named else "no_missing_effect")
     if any(e["at_bound"] for e in effects):
         verdict = "unexplained_residual"
@@ -445,6 +482,10 @@ def summary_sentences(sig_out: dict, effs: list[dict], verdict: str, rejected: l
         plain = PLAIN.get(e["id"], lambda m, u: f"{EFFECTS[e['id']].meaning}")(*fin)
         if "tau_s" in e["params"]:
             plain += f"; fitted time constant {_num(e['params']['tau_s'], '.0f')} s"
+        if e.get("twin_of"):
+            alt = (f" (ambiguous with {', '.join(e['ambiguous_with'])} in the shared signal; told apart from "
+                   f"{e['twin_of'].replace('_', ' ')} by the signals only it moves, +{e['twin_evidence']:.3f} noise "
+                   f"variances per sample)")
         text = (f"Best explained by {e['id'].replace('_', ' ')}: {_num(m, '.4g')} +/- {_num(u, '.2g')} "
                 f"{e['params']['unit']} ({plain}){alt}.")
         if sig in LABELS and so.get("rms_before") is not None:
