@@ -286,3 +286,45 @@ def test_ties_between_candidates_break_the_same_way_on_every_run():
     order_b = [f["id"] for f in sorted(run_b, key=gain_rank)]
     assert order_a == order_b == ["auxiliary_load", "capacity_fade", "resistance_growth"]
     assert min(run_a[:2], key=gain_rank)["id"] == min(run_b[:2], key=gain_rank)["id"] == "capacity_fade"
+
+
+# --- battery / sensor side, issue 13 (helper cbatt)
+
+def test_rc_voltage_with_a_time_constant_per_row():
+    """One RC pair per row, each with its own time constant: the first-order recursion written out."""
+    from types import SimpleNamespace
+
+    from rigenergy.study.discrepancy.signals import _rc_voltage
+
+    n, dt = 400, 0.1
+    x = np.where(np.arange(n) % 150 < 60, 30.0, -5.0)[None, :]  # pulses of R0 i (V)
+    taus = np.array([5.0, 35.0, 35.0, 600.0])
+    v = _rc_voltage(SimpleNamespace(dt=np.full(n, dt)), x, taus, len(taus))
+    for row, tau in zip(v, taus):
+        d, ref, y = np.exp(-dt / tau), np.empty(n), 0.0
+        for k in range(n):
+            ref[k] = y
+            y = d * y + (1.0 - d) * x[0, k]
+        assert row == pytest.approx(ref, abs=1e-9)
+    assert _rc_voltage(SimpleNamespace(dt=np.full(n, dt)), x, 35.0, 1)[0] == pytest.approx(v[1], abs=1e-12)
+
+
+def test_twin_rule_names_the_rival_whose_own_signals_carry_evidence():
+    """Made-up fits: a current-sensor offset and an auxiliary load fit the current alike; the offset
+    is named only when its voltage (a signal the load does not move) gains more than the threshold."""
+    from rigenergy.study.discrepancy.analysis import TWIN_EVIDENCE_MARGINS, _twin
+
+    class NoSearch:
+        def joint_change(self, cid, value, accepted, shape=None):
+            return {"current": 18.0, "voltage": 0.04}
+
+    s = Settings()
+    aux = {"id": "auxiliary_load", "gain": 18.85, "value": 1760.0, "gain_by_signal": {"current": 18.85}}
+    excess = {"current": [30.0], "voltage": [0.5], "soc": [0.0]}
+    for voltage, named in ((0.046, "current_sensor_offset"), (-0.15, "auxiliary_load"),
+                           (0.5 * TWIN_EVIDENCE_MARGINS * s.margin, "auxiliary_load")):
+        off = {"id": "current_sensor_offset", "gain": 18.68 + voltage, "value": 2.95, "at_bound": False,
+               "gain_by_signal": {"current": 18.68, "voltage": voltage, "soc": -0.003}}
+        best = _twin(aux, [aux, off], {}, excess, NoSearch(), s)
+        assert best["id"] == named
+        assert (best.get("twin_of") == "auxiliary_load") == (named == "current_sensor_offset")

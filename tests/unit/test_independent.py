@@ -74,3 +74,30 @@ def test_pybamm_bench_logs(tmp_path):
     f = run_raw(tmp_path, tmp_path / "o", vehicles_dir=VEH, figures=False)
     assert f["logs"]["pb-1"]["source"]["kind"] == "bench"
     assert not [e for e in f["effects"] if not e["partial"] and f["verdict"] != "unexplained_residual"]
+
+
+# --- battery / sensor side, issue 13 (helper cbatt)
+
+@pytest.mark.slow
+@pytest.mark.parametrize("truth, expected", [
+    # an RC pair of 35 s (the model's default is 60 s): named with its fitted time constant
+    (VariantTruth(effects={"rc_polarisation": 0.5}), {"rc_polarisation": 0.5}),
+    # a 1.2 % voltage-sensor gain (logged = true (1 + m)): in the vocabulary
+    (VariantTruth(voltage_gain=0.012), {"voltage_sensor_gain": 0.012}),
+    # a 3 A current-sensor offset with a BMS that only counts: told apart from an auxiliary load
+    (VariantTruth(effects={"current_sensor_offset": 3.0}), {"current_sensor_offset": 3.0}),
+    # a Butler-Volmer overpotential (no candidate has its shape): unexplained, nothing confident
+    (VariantTruth(bv_exchange_A=60.0), {}),
+], ids=["rc_35s", "voltage_gain", "current_offset", "butler_volmer"])
+def test_variant_battery_and_sensor_effects(tmp_path, truth, expected):
+    make_variant_logs(truth, 1, tmp_path / "raw", vehicles_dir=VEH)
+    f = run_raw(tmp_path / "raw", tmp_path / "out", vehicles_dir=VEH, figures=False)
+    named = {e["id"]: e for e in f["effects"]}
+    if not expected:
+        assert f["verdict"] == "unexplained_residual" and all(e["partial"] for e in f["effects"])
+        return
+    assert list(named) == list(expected) and f["verdict"] == "explained"
+    for eid, m in expected.items():
+        assert abs(named[eid]["value"] - m) < 0.2 * abs(m)
+    if "rc_polarisation" in named:  # the fitted time constant, not the model's 60 s
+        assert 35.0 * 0.7 < named["rc_polarisation"]["tau_s"] < 35.0 * 1.3

@@ -186,16 +186,20 @@ def _name_effects(search: Search, settings: Settings) -> tuple[dict, list, list,
 TWIN_EVIDENCE_MARGINS = 0.2
 
 
-def _exclusive_gain(f: dict, other: dict) -> float:
-    """Held-out gain of fit ``f`` on the signals that candidate ``other`` does not move."""
+def _exclusive_gain(f: dict, other: dict, floor: dict) -> float:
+    """Held-out gain of fit ``f`` on the signals that candidate ``other`` does not move, each in
+    units of its effect-free residual variance (noise variances / (1 + ``floor[signal]``), the
+    effect-free excess): a gain on a signal with a large model error of its own (the open-clutch
+    motor speed keeps 5 noise variances without any effect) is weaker evidence."""
     theirs = set(CANDIDATES[other["id"]].signals)
-    return float(sum(g for sig, g in f.get("gain_by_signal", {}).items() if sig not in theirs))
+    return float(sum(g / (1.0 + max(floor.get(sig, 0.0), 0.0)) for sig, g in f.get("gain_by_signal", {}).items()
+                     if sig not in theirs))
 
 
 def _twin(best: dict, fits: list[dict], accepted: dict, excess: dict, search: Search, settings: Settings) -> dict:
     """``best``, or its confounded twin: a rival with at least (1 - ambiguity) of its gain, sharing a
     signal with it, whose exclusive signals carry :data:`TWIN_EVIDENCE_MARGINS` x margin more held-out
-    gain and which passes :func:`rejection`. Measured on the variant rig (a BMS that only counts, so the
+    gain (:func:`_exclusive_gain`) and which passes :func:`rejection`. Measured on the variant rig (a BMS that only counts, so the
     SOC says nothing): a 3 A current-sensor offset and a 1760 W auxiliary load fit the current alike
     (the load 0.1-0.2 noise variances better whichever is true); the offset's own voltage evidence
     is +0.03 to +0.05 where it is true and -0.15 to -0.19 where the load is."""
@@ -204,7 +208,7 @@ def _twin(best: dict, fits: list[dict], accepted: dict, excess: dict, search: Se
             continue
         if not set(CANDIDATES[f["id"]].signals) & set(CANDIDATES[best["id"]].signals):
             continue
-        evidence = _exclusive_gain(f, best) - _exclusive_gain(best, f)
+        evidence = _exclusive_gain(f, best, settings.excess_floor) - _exclusive_gain(best, f, settings.excess_floor)
         if evidence <= TWIN_EVIDENCE_MARGINS * settings.margin:
             continue
         f = dict(f, joint_change=search.joint_change(f["id"], f["value"], accepted, f.get("shape")))
