@@ -12,8 +12,9 @@ from __future__ import annotations
 import numpy as np
 
 from rigenergy.study.discrepancy.settings import CANDIDATES, SHAPE_PENALTY, Settings
+from rigenergy.study.discrepancy.chain import SOC0_BOUND_PCT, SOC0_PRIOR_SD_PCT
 from rigenergy.study.discrepancy.signals import (SIGNALS, LogInputs, block_index, noise_rms, predict, residuals,
-                                                 signal_stats)
+                                                 signal_stats, soc0_window)
 
 
 def _refine(grid: np.ndarray, j: np.ndarray) -> float:
@@ -104,7 +105,55 @@ class Search:
         """Residuals of every log with effect magnitudes ``values`` (only ``signals`` computed; the
         shaped candidates' shape parameters from :meth:`with_shapes`)."""
         values = self.with_shapes(values)
-        return [residuals(lg, predict(lg, values, signals)) for lg in self.logs]
+        return [residuals(lg, _requested(predict(lg, values, signals), signals)) for lg in self.logs]
+
+    def scores_shaped(self, cid: str, accepted: dict, grid: np.ndarray, sgrid: np.ndarray, signals):
+        """:meth:`block_scores` of the magnitude x shape grid of a shaped candidate (rows shape-major)
+        from two predictions per shape, the grid's end magnitudes: a shaped candidate's predictions
+        are linear in its magnitude at a fixed shape (the RC pair's voltage is), so every block's sum
+        of squares is a quadratic in the magnitude. The voltage's initial-SOC offset
+        (:func:`rigenergy.study.discrepancy.chain.profile_offset`: linear, but clipped to its bound)
+        is profiled out per grid row from the same block sums, so the scores equal a full evaluation."""
+        c = CANDIDATES[cid]
+        ends = np.array([grid[0], grid[-1]])
+        values = self.with_shapes({**accepted, cid: np.tile(ends, len(sgrid)), c.shape[0]: np.repeat(sgrid, 2)})
+        w = (grid - grid[0]) / (grid[-1] - grid[0])
+        ns, nm = len(sgrid), len(w)
+        total, parts = None, {}
+        for li, lg in enumerate(self.logs):
+            pred = _requested(predict(lg, values, signals), signals)
+            slope = pred.pop("voltage_slope", None)
+            res = residuals(lg, pred)  # without the slope: the voltage's SOC offset is not yet profiled out
+            for sig in signals:
+                if sig not in res:
+                    continue
+                r0, dr = res[sig][0::2], res[sig][1::2] - res[sig][0::2]
+                g = None
+                d = np.zeros((ns, nm))
+                if sig == "voltage" and slope is not None:
+                    g = np.asarray(slope)[0::2][:, lg.masks["voltage"]]
+                    win = soc0_window(lg)
+                    gg = np.sum(g[:, win] ** 2, axis=1) + (lg.voltage_noise_V / SOC0_PRIOR_SD_PCT) ** 2
+                    num = np.sum(r0[:, win] * g[:, win], axis=1)[:, None] + w[None, :] * np.sum(
+                        dr[:, win] * g[:, win], axis=1)[:, None]
+                    d = np.clip(num / gg[:, None], -SOC0_BOUND_PCT, SOC0_BOUND_PCT)
+                blk = block_index(lg, sig)
+                scale = 1.0 / (self.noise[li][sig] ** 2 * self.n[sig])
+                sc = np.zeros((ns, nm, self.K))
+                for k in range(self.K):
+                    sel = blk == k
+                    a, b = r0[:, sel], dr[:, sel]
+                    sse = (np.sum(a * a, axis=1)[:, None] + 2.0 * w[None, :] * np.sum(a * b, axis=1)[:, None]
+                           + (w * w)[None, :] * np.sum(b * b, axis=1)[:, None])
+                    if g is not None:
+                        gk = g[:, sel]
+                        sse += (-2.0 * d * (np.sum(a * gk, axis=1)[:, None] + w[None, :] * np.sum(b * gk, axis=1)[:, None])
+                                + d * d * np.sum(gk * gk, axis=1)[:, None])
+                    sc[:, :, k] = scale * sse
+                sc = sc.reshape(ns * nm, self.K)
+                parts[(lg.log_id, sig)] = sc
+                total = sc if total is None else total + sc
+        return total, parts
 
     def fit(self, cid: str, accepted: dict) -> dict:
         """Fit and cross-validate candidate ``cid`` on top of ``accepted`` (cached: a fit only
@@ -126,10 +175,9 @@ class Search:
         m = len(grid)
         sgrid = _shape_grid(c)
         if sgrid is None:
-            values = {**accepted, cid: grid}
+            sc, parts = self.block_scores(self.evaluate({**accepted, cid: grid}, signals), signals)
         else:  # magnitude x shape on one grid, one batched evaluation (rows: shape-major)
-            values = {**accepted, cid: np.tile(grid, len(sgrid)), c.shape[0]: np.repeat(sgrid, m)}
-        sc, parts = self.block_scores(self.evaluate(values, signals), signals)
+            sc, parts = self.scores_shaped(cid, accepted, grid, sgrid, signals)
         sc0, parts0 = self.block_scores(self.evaluate(dict(accepted), signals), signals)
         if sc is None:
             return {"id": cid, "gain": -np.inf, "value": 0.0, "uncertainty": None, "signals": []}
@@ -172,6 +220,17 @@ class Search:
             out["shape_at_bound"] = bool(min(abs(np.log(shape / c.shape[1])), abs(np.log(shape / c.shape[2])))
                                          < 1e-3 * np.log(c.shape[2] / c.shape[1]))
         return out
+
+
+#: Predictions the residuals of a signal need besides the signal itself.
+_NEEDS = {"voltage": ("voltage_slope",), "soc": ("soc_model", "soc_coulomb")}
+
+
+def _requested(pred: dict, signals) -> dict:
+    """The predictions of the requested ``signals`` only (a voltage candidate's SOC residual, which
+    its score does not use, is not computed)."""
+    keep = set(signals).union(*(_NEEDS.get(sig, ()) for sig in signals))
+    return {k: v for k, v in pred.items() if k in keep}
 
 
 def _shape_grid(c) -> np.ndarray | None:
