@@ -78,8 +78,7 @@ def test_pybamm_bench_logs(tmp_path):
 
 # --- battery / sensor side, issue 13 (helper cbatt)
 
-@pytest.mark.slow
-@pytest.mark.parametrize("truth, expected", [
+@pytest.mark.parametrize("truth, expected", [  # about 5 s each
     # an RC pair of 35 s (the model's default is 60 s): named with its fitted time constant
     (VariantTruth(effects={"rc_polarisation": 0.5}), {"rc_polarisation": 0.5}),
     # a 1.2 % voltage-sensor gain (logged = true (1 + m)): in the vocabulary
