@@ -76,6 +76,15 @@ battery:                      # LFP pack from cells [A]; Epiroc's battery rigs u
     max_discharge_current_A: 300   # 3C
     max_charge_current_A: 100      # 1C
     mass_kg: 2.0
+  bms_limits:                 # the BMS's current derating [A]: LFP cells are charged only above 0 degC and at
+    # reduced rates in the cold (typical LFP data sheets: charge 0-55 degC, discharge -20-60 degC);
+    # the factors multiply the cell limits above; full rates from 8 degC and between 5 and 95 % SOC
+    temperature_C:        [-10, 0, 5, 8]
+    charge_factor:        [0.0, 0.15, 0.5, 1.0]
+    discharge_factor:     [0.6, 1.0, 1.0, 1.0]
+    soc_pct:              [0, 5, 95, 100]
+    charge_soc_factor:    [1.0, 1.0, 1.0, 0.2]
+    discharge_soc_factor: [0.3, 1.0, 1.0, 1.0]
   ocv:                        # typical LFP cell curve: flat plateau 3.25-3.34 V [A]
     soc_pct:        [0, 2, 5, 10, 15, 20, 30, 40, 50, 60, 70, 80, 90, 95, 98, 100]
     cell_voltage_V: [2.50, 2.90, 3.10, 3.20, 3.23, 3.25, 3.27, 3.28, 3.29, 3.30, 3.31, 3.33, 3.34, 3.36, 3.40, 3.55]

@@ -286,3 +286,49 @@ def test_ties_between_candidates_break_the_same_way_on_every_run():
     order_b = [f["id"] for f in sorted(run_b, key=gain_rank)]
     assert order_a == order_b == ["auxiliary_load", "capacity_fade", "resistance_growth"]
     assert min(run_a[:2], key=gain_rank)["id"] == min(run_b[:2], key=gain_rank)["id"] == "capacity_fade"
+
+
+# --- drive side, issue 13 cause 6 (helper cdrive) ---------------------------------------------
+
+def test_bms_limits_derate_the_charge_current_in_the_cold(tmp_path):
+    """battery.bms_limits of the test vehicle (factors written here from the file's table): 1C
+    charge from 8 degC, 0.15C at 0 degC, none at -10 degC; the QSS's regeneration on a cold descent
+    stays within the derated limit, the rest to the brakes; at 25 degC the same descent is not limited."""
+    v = load_vehicle(ROOT / "config/vehicles/test_vehicle.yaml")
+    fc, fd = bat.bms_current_factors(v.battery, 50.0, np.array([-10.0, 0.0, 8.0, 25.0]))
+    np.testing.assert_allclose(fc, [0.0, 0.15, 1.0, 1.0])
+    np.testing.assert_allclose(fd, [0.6, 1.0, 1.0, 1.0])
+    assert bat.bms_current_factors(v.battery, 97.5, 25.0)[0] == pytest.approx(0.6)
+    ocv, r = bat.ocv_V(v.battery, 50.0), bat.resistance_ohm(v.battery, 50.0, 0.0)
+    i_min, _ = bat.current_limits_A(v.battery, ocv, r, 50.0, 0.0)
+    assert i_min == pytest.approx(-0.15 * 100 * 2)
+    assert bat.current_limits_A(v.battery, ocv, r)[0] == pytest.approx(-200.0)  # without the state: the cell limit
+    from rigenergy.simulation.cycle import cycle_from_segments
+    cyc = cycle_from_segments({"name": "descent", "sample_rate_Hz": 10.0, "segments": [
+        {"speed_kmh": 10.0, "duration_s": 120, "grade_pct": -14.0, "accel_mps2": 0.4}]}, "test")
+    cold = simulate_qss(v, cyc, battery_temperature_C=-2.0, soc0_pct=50.0)
+    warm = simulate_qss(v, cyc, battery_temperature_C=25.0, soc0_pct=50.0)
+    lim = -0.12 * 200.0  # the factor at -2 degC
+    assert np.min(cold.series["battery_current_A"]) >= lim - 1e-6
+    assert np.min(warm.series["battery_current_A"]) < lim - 20.0
+    assert np.sum(cold.series["brake_power_W"]) < np.sum(warm.series["brake_power_W"]) - 1e6  # (negative: absorbed)
+
+
+def test_bms_limits_are_checked(tmp_path):
+    text = (ROOT / "config/vehicles/test_vehicle.yaml").read_text(encoding="utf-8")
+    bad = text.replace("charge_factor:        [0.0, 0.15, 0.5, 1.0]", "charge_factor:        [0.0, 0.15, 1.5, 1.0]")
+    assert bad != text
+    (tmp_path / "v.yaml").write_text(bad, encoding="utf-8")
+    with pytest.raises(ConfigError, match="battery.bms_limits.charge_factor"):
+        load_vehicle(tmp_path / "v.yaml")
+
+
+def test_grade_bias_and_scale_differ_on_flat_and_steep_ground():
+    """The torque signal's two grade-sensor candidates (synthetic 2-sample logs through the QSS): a
+    scale moves the torque only where the grade is not zero, a bias by the same force on every grade."""
+    from rigenergy.study.discrepancy.signals import _true_grade
+
+    class _L:
+        grade = np.array([0.0, 0.14, -0.14])
+    np.testing.assert_allclose(_true_grade(_L, 0.1, 0.0), [0.0, 0.14 / 1.1, -0.14 / 1.1])
+    np.testing.assert_allclose(_true_grade(_L, 0.0, 1.0), [-0.01, 0.13, -0.15])

@@ -74,3 +74,52 @@ def test_pybamm_bench_logs(tmp_path):
     f = run_raw(tmp_path, tmp_path / "o", vehicles_dir=VEH, figures=False)
     assert f["logs"]["pb-1"]["source"]["kind"] == "bench"
     assert not [e for e in f["effects"] if not e["partial"] and f["verdict"] != "unexplained_residual"]
+
+
+# --- drive side, issue 13 cause 6 (helper cdrive) ---------------------------------------------
+
+def test_variant_lockup_slip_and_cold_charge_derating():
+    """The variant's own physics (synthetic): an engaged lockup that slips 3 % turns the motor 3 %
+    faster than the turbine while engaged; near freezing its BMS keeps the charge current within
+    the vehicle file's derated limit (battery.bms_limits), which the same log without derating
+    exceeds."""
+    from rigenergy.components import battery as bat
+    from rigenergy.components.driveline import topology
+    from rigenergy.parameters.vehicle import load_vehicle
+    from rigenergy.synthetic.variant import COLD, drive_signals
+
+    v = load_vehicle(VEH / "test_vehicle.yaml")
+    ratio = topology(v).ratio / float(v.wheel_radius_m)
+    sig = drive_signals(v, VariantTruth(effects={"lockup_slip": 0.03}), COLD, 1, 80.0, 20.0, 20.0)
+    locked = (sig["lock"] > 0.5) & (sig["v"] > 1.5)
+    assert locked.sum() > 1000
+    np.testing.assert_allclose(sig["w"][locked] / (ratio * sig["v"][locked]), 1.03, rtol=1e-9)
+    lim = {}
+    for derate in (True, False):
+        s = drive_signals(v, VariantTruth(bms_derating=derate), COLD, 1, 80.0, -4.0, -8.0)
+        fc, _ = bat.bms_current_factors(v.battery, s["soc"], s["temp"])
+        lim[derate] = float(np.min(s["i"] + fc * v.battery.cell.max_charge_current_A * v.battery.cells_in_parallel))
+    assert lim[True] > -1.0      # within the limit (the fixed point's tolerance: 1 A)
+    assert lim[False] < -10.0    # the case exists: without the BMS the regeneration exceeds it
+
+
+@pytest.mark.slow
+def test_variant_drive_side_candidates(tmp_path):
+    """Variant logs (synthetic) with a slipping engaged lockup and a grade-sensor bias: each named
+    right, within 20 %; the effect-free logs with a cold drive at -4 degC (the BMS's charge
+    derating binds) name nothing."""
+    from rigenergy.study.discrepancy.evaluation import run_case
+    from rigenergy.study.discrepancy.settings import Settings
+    from rigenergy.study.discrepancy.sources import variant_cases
+
+    cases = {c["name"]: c for c in variant_cases(seeds=(1,))}
+    for name, eid, m in (("variant_single_lockup_slip_1", "lockup_slip", 0.03),
+                         ("variant_single_grade_bias_1", "grade_bias", 1.0),
+                         ("variant_free_cold_derating_1", None, None)):
+        res = run_case(cases[name], tmp_path, False, Settings(), vehicles_dir=VEH)["result"]
+        named = [e["id"] for e in res["effects"]]
+        if eid is None:
+            assert named == [] and res["verdict"] == "no_missing_effect", res["verdict"]
+        else:
+            assert named[:1] == [eid], named
+            assert abs(res["effects"][0]["value"] - m) <= 0.2 * m

@@ -114,11 +114,27 @@ def soc_at_starts_pct(soc0_pct, current_A, dt_s, capacity_Ah):
     return out
 
 
-def current_limits_A(battery, ocv, r_ohm):
-    """(I_min <= 0, I_max >= 0) from cell current limits and cell voltage limits."""
+def bms_current_factors(battery, soc_pct=None, temperature_C=None):
+    """(charge factor, discharge factor) of the BMS's current limits (``battery.bms_limits``, the
+    vehicle schema): the temperature table times the SOC table, each interpolated and held at its
+    ends; 1 without a table or without the state (None)."""
+    fc, fd = 1.0, 1.0
+    if battery.bms_temperature_C is not None and temperature_C is not None:
+        fc = np.interp(temperature_C, battery.bms_temperature_C, battery.bms_charge_factor)
+        fd = np.interp(temperature_C, battery.bms_temperature_C, battery.bms_discharge_factor)
+    if battery.bms_soc_pct is not None and soc_pct is not None:
+        fc = fc * np.interp(soc_pct, battery.bms_soc_pct, battery.bms_charge_soc_factor)
+        fd = fd * np.interp(soc_pct, battery.bms_soc_pct, battery.bms_discharge_soc_factor)
+    return fc, fd
+
+
+def current_limits_A(battery, ocv, r_ohm, soc_pct=None, temperature_C=None):
+    """(I_min <= 0, I_max >= 0) from cell current limits and cell voltage limits; with the pack's
+    ``soc_pct`` and ``temperature_C`` also the BMS's derating (:func:`bms_current_factors`)."""
     n_s, n_p = battery.cells_in_series, battery.cells_in_parallel
-    i_max = np.minimum(battery.cell.max_discharge_current_A * n_p, (ocv - battery.cell.min_voltage_V * n_s) / r_ohm)
-    i_min = np.maximum(-battery.cell.max_charge_current_A * n_p, (ocv - battery.cell.max_voltage_V * n_s) / r_ohm)
+    fc, fd = bms_current_factors(battery, soc_pct, temperature_C)
+    i_max = np.minimum(fd * battery.cell.max_discharge_current_A * n_p, (ocv - battery.cell.min_voltage_V * n_s) / r_ohm)
+    i_min = np.maximum(-fc * battery.cell.max_charge_current_A * n_p, (ocv - battery.cell.max_voltage_V * n_s) / r_ohm)
     return np.minimum(i_min, 0.0), np.maximum(i_max, 0.0)
 
 

@@ -18,6 +18,13 @@ from rigenergy.parameters.vehicle import (HYSTERESIS_RATE_PER_AH, LOW_SOC_KNEE_P
 
 
 
+#: ``gearbox_idle_loss_power``: the loss torque m is given at this gearbox input speed, and the
+#: exponent k is profiled over these values (physical range: 1 = dry friction, 2 = churning/windage;
+#: 2.5 bounds it above).
+IDLE_LOSS_REFERENCE_RADPS = 200.0  # about 9 km/h on the test vehicle (ratio 49, r 0.6 m): inside the logged range
+IDLE_LOSS_EXPONENTS = (1.0, 1.25, 1.5, 1.75, 2.0, 2.25, 2.5)
+
+
 @dataclass(frozen=True)
 class Effect:
     id: str
@@ -69,7 +76,21 @@ EFFECTS: dict[str, Effect] = {e.id: e for e in [
     Effect("auxiliary_load", "plant", "W", "an unmodelled constant auxiliary consumer", _add("aux_power_W")),
     Effect("grade_error", "sensor", "fraction", "the logged (surveyed) grade is off by a factor: logged = true (1 + m)"),
     Effect("current_sensor_offset", "sensor", "A", "the logged pack current reads m too high (the BMS counts it too)"),
+    # --- drive side, issue 13 cause 6 (helper cdrive) ---
+    Effect("grade_bias", "sensor", "%-points",
+           "the logged (surveyed) grade reads m %-points too high: logged = true + m (beside the scale grade_error)"),
+    Effect("gearbox_idle_loss_power", "plant", f"N*m at {IDLE_LOSS_REFERENCE_RADPS:g} rad/s",
+           f"extra gearbox spin loss at the input with a fitted speed exponent: P0 = m w_ref (w / w_ref)^k, "
+           f"w_ref = {IDLE_LOSS_REFERENCE_RADPS:g} rad/s, k in [{IDLE_LOSS_EXPONENTS[0]:g}, {IDLE_LOSS_EXPONENTS[-1]:g}] "
+           "(the own rig applies k = 2: driveline.gearbox.idle_loss_W_per_radps2 += m / w_ref)",
+           lambda v, m: with_values(v, {"driveline.gearbox.idle_loss_W_per_radps2":
+                                        get_value(v, "driveline.gearbox.idle_loss_W_per_radps2")
+                                        + m / IDLE_LOSS_REFERENCE_RADPS})),
+    Effect("lockup_slip", "plant", "fraction",
+           "the engaged lockup clutch slips: motor speed = turbine speed (1 + m) while engaged, the slip power "
+           "m T w_turbine is lost (the variant rig only: the dynamic kernel has no slipping lockup)"),
 ]}
+
 
 
 def apply_plant_effects(vehicle: Vehicle, effects: dict[str, float]) -> Vehicle:
@@ -79,5 +100,7 @@ def apply_plant_effects(vehicle: Vehicle, effects: dict[str, float]) -> Vehicle:
             raise KeyError(f"unknown hidden effect '{eid}'; known: {', '.join(EFFECTS)}")
         eff = EFFECTS[eid]
         if eff.kind == "plant" and magnitude != 0.0:
+            if eff.apply is None:
+                raise KeyError(f"hidden effect '{eid}' is not simulated by this rig ({eff.meaning})")
             vehicle = eff.apply(vehicle, float(magnitude))
     return vehicle

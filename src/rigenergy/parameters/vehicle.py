@@ -150,6 +150,14 @@ class Battery:
     thermal_capacity_J_per_K: Any = 0.0  # 0 = isothermal at temperature_C
     thermal_resistance_K_per_W: Any = 1.0
     ambient_C: Any = 20.0
+    # the BMS's current limits (optional ``battery.bms_limits``; None = the cell limits only):
+    # factors on the cell's max charge / discharge current over temperature and over SOC
+    bms_temperature_C: Any = None
+    bms_charge_factor: Any = None
+    bms_discharge_factor: Any = None
+    bms_soc_pct: Any = None
+    bms_charge_soc_factor: Any = None
+    bms_discharge_soc_factor: Any = None
 
     @property
     def capacity_Ah(self):
@@ -305,6 +313,8 @@ def vehicle_from_dict(d: dict, path: str | Path = "<dict>") -> Vehicle:
         extra.update(thermal_capacity_J_per_K=b["thermal"]["heat_capacity_J_per_K"],
                      thermal_resistance_K_per_W=b["thermal"]["thermal_resistance_K_per_W"],
                      ambient_C=b["thermal"]["ambient_C"])
+    if "bms_limits" in b:
+        extra.update(_bms_limits(b["bms_limits"], path))
     if cell.min_voltage_V >= cell.max_voltage_V:
         raise ConfigError(path, "expected min_voltage_V < max_voltage_V", key="battery.cell.min_voltage_V")
     battery = Battery(
@@ -324,6 +334,28 @@ def vehicle_from_dict(d: dict, path: str | Path = "<dict>") -> Vehicle:
         controller=Controller(**d["controller"]), dynamic_dt_s=d["simulation"]["dynamic_dt_s"],
         source=str(path),
     )
+
+
+def _bms_limits(d: dict, path) -> dict:
+    """The ``battery.bms_limits`` block as Battery fields (tables checked: increasing abscissae,
+    one factor per point, factors in [0, 1])."""
+    out = {}
+    for axis, names in (("temperature_C", ("charge_factor", "discharge_factor")),
+                        ("soc_pct", ("charge_soc_factor", "discharge_soc_factor"))):
+        if axis not in d:
+            continue
+        x = _arr(d[axis], path, f"battery.bms_limits.{axis}")
+        _increasing(x, path, f"battery.bms_limits.{axis}")
+        out["bms_temperature_C" if axis == "temperature_C" else "bms_soc_pct"] = x
+        for name in names:
+            key = f"battery.bms_limits.{name}"
+            f = _arr(d.get(name, [1.0] * len(x)), path, key)
+            if len(f) != len(x):
+                raise ConfigError(path, f"expected {len(x)} values (one per {axis}), got {len(f)}", key=key)
+            if np.any(f < 0.0) or np.any(f > 1.0):
+                raise ConfigError(path, "expected factors between 0 and 1", key=key)
+            out[f"bms_{name}"] = f
+    return out
 
 
 def load_vehicle(path: str | Path) -> Vehicle:

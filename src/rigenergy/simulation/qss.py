@@ -298,7 +298,7 @@ def _soc_fixed_point(st: _State, battery_temperature_C, soc0_pct, soc_tol_pct, m
         ocv = bat.ocv_V(b, soc)
         rr = resistance(soc)
         if (p_bat is not p_bat_all or any_regen) and np.any(p_bat < 0.0):
-            i_min, _ = bat.current_limits_A(b, ocv, rr)
+            i_min, _ = bat.current_limits_A(b, ocv, rr, soc, temp)  # with the BMS's derating
             p_min = bat.power_at_current_W(ocv, rr, i_min)
             over = p_bat < p_min - 1e-9
             if np.any(over):
@@ -316,7 +316,7 @@ def _soc_fixed_point(st: _State, battery_temperature_C, soc0_pct, soc_tol_pct, m
     st.iterations, st.soc, st.p_bat, st.ocv, st.rr, st.current = iterations, soc, p_bat, ocv, rr, current
     st.u = bat.terminal_voltage_V(ocv, rr, current)
     st.soc_end = bat.soc_after_pct(soc0, current, dt, b.capacity_Ah)  # coulomb count of the final current
-    st.i_lo, st.i_hi = bat.current_limits_A(b, ocv, rr)
+    st.i_lo, st.i_hi = bat.current_limits_A(b, ocv, rr, soc, temp)
 
 
 def _forward_accounting(st: _State) -> None:

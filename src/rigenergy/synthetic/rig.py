@@ -122,7 +122,8 @@ def logger_table(scenario: Scenario, log: dict, cycle: Cycle, result, rng: np.ra
     bms = bms_soc(s["soc_pct"], current, s["speed_mps"], result.dt_s, scenario.nominal.battery.capacity_Ah,
                   float(log["start_soc_pct"]), rng)
     idx = np.clip(np.searchsorted(cycle.time_s, t_nom, side="right") - 1, 0, len(cycle.grade) - 1)
-    grade_logged = 100.0 * cycle.grade[idx] * (1.0 + effects.get("grade_error", 0.0))
+    # the grade sensor / survey: a scale (grade_error) and an additive bias in %-points (grade_bias)
+    grade_logged = 100.0 * cycle.grade[idx] * (1.0 + effects.get("grade_error", 0.0)) + effects.get("grade_bias", 0.0)
     cols = {
         "vehicle_speed_kmh": s["speed_mps"] * 3.6,
         "motor_speed_rpm": s["motor_speed_radps"] * RADPS_TO_RPM,

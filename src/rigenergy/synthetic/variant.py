@@ -34,10 +34,12 @@ import numba
 import numpy as np
 import yaml
 
+from rigenergy.components import battery as bat
 from rigenergy.components.driveline import topology, wheel_equivalent_mass_kg
 from rigenergy.components.motor import EfficiencyMap
 from rigenergy.io.files import write_text
 from rigenergy.io.logformat import COLUMNS, FORMAT_VERSION, MANIFEST_NAME
+from rigenergy.parameters.effects import IDLE_LOSS_REFERENCE_RADPS
 from rigenergy.parameters.vehicle import Vehicle, load_vehicle
 from rigenergy.synthetic.rig import csv_text
 from rigenergy.units import KMH, KMH_PER_MPS, RADPS_TO_RPM, S_PER_H
@@ -70,6 +72,12 @@ class VariantTruth:
     grade_bias_pct: float = 0.0               # logged grade = true + bias (%-points)
     rc_pairs: tuple = ((35.0,),)              # time constants (s) of the RC pairs of rc_polarisation
     bms_offset_max_pct: float = 2.0           # the BMS starts off by U(-max, max) %-points
+    # --- drive side (issue 13 cause 6) ---
+    idle_loss_power: tuple = (0.0, 2.0)       # (m N m at 200 rad/s, k): gearbox_idle_loss_power's P0 = m w_ref (w/w_ref)^k
+    brake_drag_N: float = 0.0                 # a dragging brake (force at the wheels) ...
+    brake_drag_above_kmh: float = 9.0         # ... acting only above this speed (outside the vocabulary)
+    bms_derating: bool = True                 # the BMS limits the charge current by the vehicle file's
+    #                                           battery.bms_limits (cold derating; the pack's own limit)
 
 
 # ----------------------------------------------------------------------------- drive profiles
@@ -112,17 +120,18 @@ def _converter(w_p, w_t, phi_tab, psi_tab, xi_tab, rho_d5):
 
 
 @numba.njit(cache=True)
-def _gear_out(p_in, w_in, eta, a, b):
-    """Power after a gear stage: the idle loss a w + b w^2 at its input, then the efficiency."""
-    p = p_in - (a * abs(w_in) + b * w_in * w_in)
+def _gear_out(p_in, w_in, eta, a, b, c=0.0, k=1.0):
+    """Power after a gear stage: the idle loss a w + b w^2 + c |w|^k at its input, then the efficiency."""
+    p = p_in - (a * abs(w_in) + b * w_in * w_in + (c * abs(w_in) ** k if c != 0.0 else 0.0))
     return p * eta if p >= 0.0 else p / eta
 
 
 @numba.njit(cache=True)
-def _mechanics(v_ref, grade, p, phi_tab, psi_tab, xi_tab, out):
-    """Forward integration; ``out`` rows: speed, pump speed, motor torque, locked."""
+def _mechanics(v_ref, grade, p, phi_tab, psi_tab, xi_tab, t_floor, out):
+    """Forward integration; ``out`` rows: speed, pump speed, motor torque, locked. ``t_floor``: the
+    lowest (regenerating) motor torque the BMS allows at every step (-inf: no limit beyond the motor)."""
     (m, m_wheels, cr, g, aero, r, i1, eta1, a1, b1, i2, eta2, a2, b2, j_m, tc, nu, tc_turb, rho_d5,
-     t_max, p_max, w_max, kp, ki, dt, on_w, off_w, debounce) = p
+     t_max, p_max, w_max, kp, ki, dt, on_w, off_w, debounce, slip, c_pow, k_pow, f_drag, v_drag) = p
     i_tot = i1 * i2
     v = 0.0
     w_p = 0.0
@@ -132,25 +141,29 @@ def _mechanics(v_ref, grade, p, phi_tab, psi_tab, xi_tab, out):
     for k in range(v_ref.shape[0]):
         gr = grade[k]
         cos_a = 1.0 / np.sqrt(1.0 + gr * gr)
-        f_road = m * g * gr * cos_a + (cr * m * g * cos_a if v > 0.01 else 0.0) + aero * v * v
+        f_road = m * g * gr * cos_a + (cr * m * g * cos_a if v > 0.01 else 0.0) + aero * v * v \
+            + (f_drag if v > v_drag else 0.0)  # a brake that drags above a speed (outside the vocabulary)
         err = v_ref[k] - v
         integ = min(max(integ + err * dt, -2.0), 2.0)
         m_eq = m + m_wheels + j_m * i_tot * i_tot / (r * r)
         f_dem = m_eq * (kp * err + ki * integ) + f_road
         if v_ref[k] <= 0.0 and v < 0.05:
             f_dem = min(f_dem, 0.0)
-        w_m = i_tot * v / r if locked else w_p
+        w_m = i_tot * v / r * (1.0 + slip) if locked else w_p  # an engaged lockup that slips by `slip`
         t_env = min(t_max, p_max / max(abs(w_m), 1e-6)) if abs(w_m) <= w_max else 0.0
         t_cmd = f_dem * r / i_tot
         if t_cmd < 0.0 and not (locked and v > 1.0):
             t_cmd = 0.0  # no regeneration with the clutch open or near standstill
         t_m = min(max(t_cmd, -t_env), t_env)
+        if t_m < 0.0:
+            t_m = max(t_m, min(t_floor[k], 0.0))  # the BMS's charge limit: the rest to the brakes
         f_brake = max(-(f_dem - t_m * i_tot / r), 0.0) if f_dem < 0.0 else 0.0
         w_t = i_tot * v / r
         if locked:
             t_shaft = t_m - (tc + nu * w_m if w_m > 0.0 else 0.0) - (tc_turb if w_m > 0.0 else 0.0)
-            p1 = _gear_out(t_shaft * w_m, w_m, eta1, a1, b1)
-            p2 = _gear_out(p1, w_m / i1, eta2, a2, b2)
+            # the clutch passes the torque at the turbine speed: the slip power t_shaft (w_m - w_t) is lost
+            p1 = _gear_out(t_shaft * w_t, w_t, eta1, a1, b1, c_pow, k_pow)
+            p2 = _gear_out(p1, w_t / i1, eta2, a2, b2)
             f_dl = p2 / v if v > 0.05 else t_shaft * i_tot * eta1 * eta2 / r
             f_net = f_dl - f_road - f_brake
             if v <= 0.0 and f_net < 0.0:
@@ -162,7 +175,7 @@ def _mechanics(v_ref, grade, p, phi_tab, psi_tab, xi_tab, out):
             t_f = tc + nu * w_p if w_p > 0.0 else 0.0
             w_p = max(w_p + dt * (t_m - t_f - t_pump) / j_m, 0.0)
             t_in = t_turb - (tc_turb if w_t > 0.0 else 0.0)
-            p1 = _gear_out(t_in * w_t, w_t, eta1, a1, b1)
+            p1 = _gear_out(t_in * w_t, w_t, eta1, a1, b1, c_pow, k_pow)
             p2 = _gear_out(p1, w_t / i1, eta2, a2, b2)
             f_dl = p2 / v if v > 0.05 else t_in * i_tot * eta1 * eta2 / r
             f_net = f_dl - f_road - f_brake
@@ -180,7 +193,7 @@ def _mechanics(v_ref, grade, p, phi_tab, psi_tab, xi_tab, out):
             locked = False
             timer = 0.0
         out[0, k] = v
-        out[1, k] = w_p if not locked else w_t
+        out[1, k] = w_p if not locked else w_t * (1.0 + slip)
         out[2, k] = t_m
         out[3, k] = 1.0 if locked else 0.0
 
@@ -197,6 +210,8 @@ def _mechanics_params(v: Vehicle, truth: VariantTruth, extra_aux: float = 0.0) -
     nu = (truth.viscous_friction_Nms if truth.viscous_friction_Nms is not None else tr.viscous_friction_Nms) \
         + eff.get("viscous_friction", 0.0)
     r = float(v.wheel_radius_m)
+    m_pow, k_pow = truth.idle_loss_power
+    w_ref = IDLE_LOSS_REFERENCE_RADPS
     return np.array([v.mass_kg, wheel_equivalent_mass_kg(v), v.rolling_resistance, v.gravity_mps2,
                      0.5 * v.air_density_kgm3 * v.frontal_area_m2 * v.drag_coefficient, r,
                      g1.ratio, g1.efficiency, g1.idle_loss_W_per_radps + eff.get("gearbox_idle_loss", 0.0),
@@ -204,8 +219,9 @@ def _mechanics_params(v: Vehicle, truth: VariantTruth, extra_aux: float = 0.0) -
                      g2.idle_loss_W_per_radps2, j + v.motor.rotor_inertia_kgm2, c, nu, truth.turbine_friction_Nm,
                      tc.fluid_density_kgm3 * tc.pump_diameter_m ** 5, v.motor.max_torque_Nm, v.motor.max_power_W,
                      v.motor.max_speed_rpm / RADPS_TO_RPM, 0.8, 0.15, DT_S,
-                     LOCK_ON_KMH * KMH * topo.ratio / r, LOCK_OFF_KMH * KMH * topo.ratio / r, LOCK_DEBOUNCE_S],
-                    dtype=float)
+                     LOCK_ON_KMH * KMH * topo.ratio / r, LOCK_OFF_KMH * KMH * topo.ratio / r, LOCK_DEBOUNCE_S,
+                     eff.get("lockup_slip", 0.0), m_pow * w_ref / w_ref ** k_pow, k_pow,
+                     truth.brake_drag_N, truth.brake_drag_above_kmh * KMH], dtype=float)
 
 
 # ----------------------------------------------------------------------------- battery
@@ -311,20 +327,46 @@ def logger(sig: dict, v: Vehicle, truth: VariantTruth, soc0_true: float, amb: fl
 
 # ----------------------------------------------------------------------------- logs
 
-def drive_signals(v: Vehicle, truth: VariantTruth, segments: list[dict], repeat: int, soc0: float, temp0: float,
-                  amb: float) -> dict:
-    """Every DT_S: speed, pump speed, motor torque, clutch, grade, pack current, voltage, SOC, temperature."""
-    v_ref, grade = profile(segments, repeat)
-    out = np.empty((4, len(v_ref)))
-    _mechanics(v_ref, grade, _mechanics_params(v, truth), np.asarray(v.driveline.torque_converter.speed_ratio, float),
-               np.asarray(v.driveline.torque_converter.torque_ratio, float),
-               np.asarray(v.driveline.torque_converter.capacity_factor, float), out)
-    speed, w, t_m, lock = out
+def _dc_power(v: Vehicle, truth: VariantTruth, t_m: np.ndarray, w: np.ndarray) -> np.ndarray:
+    """DC power (W, + = discharge) of the motor through the loss map and inverter, plus the auxiliaries."""
     p_ac = EfficiencyMap.from_motor(v.motor).electrical_power_W(t_m, w)
     p_ac = np.where((w > 0.5) | (np.abs(t_m) > 1.0), p_ac, 0.0)
     p_dc = np.where(p_ac >= 0.0, p_ac / v.inverter_efficiency, p_ac * v.inverter_efficiency)
-    p_dc = p_dc + (v.aux_power_W + truth.effects.get("auxiliary_load", 0.0)) / v.dcdc_efficiency
-    i, u, soc, temp = battery_series(p_dc, v, truth, soc0, temp0, amb)
+    return p_dc + (v.aux_power_W + truth.effects.get("auxiliary_load", 0.0)) / v.dcdc_efficiency
+
+
+def drive_signals(v: Vehicle, truth: VariantTruth, segments: list[dict], repeat: int, soc0: float, temp0: float,
+                  amb: float, passes: int = 4) -> dict:
+    """Every DT_S: speed, pump speed, motor torque, clutch, grade, pack current, voltage, SOC, temperature.
+
+    The BMS limits the charge current (``truth.bms_derating``: the vehicle file's
+    ``battery.bms_limits`` at the pack's temperature and SOC, :func:`rigenergy.components.battery.
+    bms_current_factors`): the mechanics are run again with a regeneration torque floor where the
+    pack's current went beyond the limit (the rest of the braking goes to the friction brakes),
+    until no step exceeds it by more than 1 A (at most ``passes`` runs)."""
+    v_ref, grade = profile(segments, repeat)
+    out = np.empty((4, len(v_ref)))
+    t_floor = np.full(len(v_ref), -np.inf)
+    params = _mechanics_params(v, truth)
+    tc = v.driveline.torque_converter
+    b = v.battery
+    for _ in range(passes):
+        _mechanics(v_ref, grade, params, np.asarray(tc.speed_ratio, float), np.asarray(tc.torque_ratio, float),
+                   np.asarray(tc.capacity_factor, float), t_floor, out)
+        speed, w, t_m, lock = out
+        p_dc = _dc_power(v, truth, t_m, w)
+        i, u, soc, temp = battery_series(p_dc, v, truth, soc0, temp0, amb)
+        if not truth.bms_derating:
+            break
+        fc, _ = bat.bms_current_factors(b, soc, temp)
+        i_lim = -fc * b.cell.max_charge_current_A * b.cells_in_parallel
+        over = (i < i_lim - 1.0) & (t_m < 0.0)
+        if not np.any(over):
+            break
+        # the regenerating torque scaled to the admissible charge power (with its aux share)
+        p_aux = (v.aux_power_W + truth.effects.get("auxiliary_load", 0.0)) / v.dcdc_efficiency
+        share = np.clip((i_lim * u - p_aux) / np.minimum(p_dc - p_aux, -1e-9), 0.0, 1.0)
+        t_floor = np.where(over, np.maximum(t_floor, t_m * share), t_floor)
     return {"v": speed, "w": w, "t": t_m, "lock": lock, "grade": grade, "i": i, "u": u, "soc": soc, "temp": temp}
 
 
@@ -369,7 +411,9 @@ COLD = [{"speed_kmh": 11.0, "duration_s": 40, "grade_pct": 0.0, "accel_mps2": 0.
         {"speed_kmh": 0.0, "duration_s": 25, "grade_pct": 0.0, "accel_mps2": 0.7}]
 LOGS = {"va-deep": {"segments": DEEP, "repeat": 5, "soc0": 45.0, "temp0": 27.0, "amb": 15.0},
         "va-cold": {"segments": COLD, "repeat": 4, "soc0": 88.0, "temp0": 8.0, "amb": 1.0},
-        "va-bench": {"bench_s": 1800.0, "soc0": 80.0, "temp0": 22.0, "amb": 20.0}}
+        "va-bench": {"bench_s": 1800.0, "soc0": 80.0, "temp0": 22.0, "amb": 20.0},
+        # the cold drive just below freezing: the BMS derates the charge current (battery.bms_limits)
+        "va-frozen": {"segments": COLD, "repeat": 4, "soc0": 80.0, "temp0": -4.0, "amb": -8.0}}
 
 
 def make_variant_logs(truth: VariantTruth, seed: int, out_dir: str | Path, logs=("va-deep", "va-cold"),

@@ -162,6 +162,22 @@ properties:
         properties:
           soc_pct: {$ref: "#/$defs/numlist"}
           cell_voltage_V: {$ref: "#/$defs/numlist"}
+      bms_limits:
+        type: object
+        additionalProperties: false
+        description: >-
+          the BMS's current limits: the cell's max_charge_current_A / max_discharge_current_A times a
+          factor over the pack temperature (charge_factor, discharge_factor at temperature_C) and a
+          factor over SOC (charge_soc_factor, discharge_soc_factor at soc_pct), interpolated, held at
+          the table's ends; absent = the cell limits at every temperature and SOC
+        required: [temperature_C, charge_factor, discharge_factor]
+        properties:
+          temperature_C: {$ref: "#/$defs/numlist"}
+          charge_factor: {$ref: "#/$defs/numlist"}
+          discharge_factor: {$ref: "#/$defs/numlist"}
+          soc_pct: {$ref: "#/$defs/numlist"}
+          charge_soc_factor: {$ref: "#/$defs/numlist"}
+          discharge_soc_factor: {$ref: "#/$defs/numlist"}
       rc_pair:
         type: object
         additionalProperties: false

@@ -53,6 +53,8 @@ def rejection(fit: dict, excess: dict, settings: Settings) -> dict | None:
     if fit.get("id") in CANDIDATES and _at_bound(fit["id"], fit.get("value", 0.0)):
         # a fit on its physical bound is not a magnitude but a sign that the shape does not fit
         return {"reason": "at_bound", "bound": fit["value"]}
+    if fit.get("shape_at_bound"):  # the profiled second parameter (an exponent) at its upper end
+        return {"reason": "at_bound", "bound": fit["shape"], "parameter": "shape"}
     by = fit.get("gain_by_signal", {})
     change = fit.get("joint_change", by)
     worse = {sig: -g for sig, g in change.items() if -g > settings.consistency}
@@ -65,8 +67,8 @@ def rejection(fit: dict, excess: dict, settings: Settings) -> dict | None:
 
 
 def _covariates(lg: LogInputs, signal: str, soc_model: np.ndarray) -> dict:
-    if signal == "torque":
-        sel = lambda x: x[:-1][lg.tq_mask]
+    if signal in ("torque", "lockup_speed"):
+        sel = lambda x: x[:-1][lg.masks[signal]]
     else:
         m = lg.masks[signal]
         sel = lambda x: x[m]
@@ -259,7 +261,10 @@ def _effect_findings(a: Analysis, li: int, sig_out: dict, partial: bool) -> list
         g0 = sig_out[main]["gap_before"] if main in sig_out else 0.0
         g_prev = prev[main]["gap"] if main in prev else 0.0
         g_after = after[main]["gap"] if main in after else 0.0
-        effs.append({"id": e["id"], "params": {"magnitude": e["value"], "unit": EFFECTS[e["id"]].unit},
+        params = {"magnitude": e["value"], "unit": EFFECTS[e["id"]].unit}
+        if e["id"] in a.search.shape:  # a profiled second parameter (gearbox_idle_loss_power: the exponent k)
+            params["exponent"] = a.search.shape[e["id"]]
+        effs.append({"id": e["id"], "params": params,
                      "uncertainty": {"magnitude": e["uncertainty"]},
                      "main_signal": main,
                      "rms_after": {sig: s["rms"] for sig, s in after.items()},
@@ -339,7 +344,8 @@ def findings(a: Analysis) -> dict:
     effects = [{"id": e["id"], "value": e["value"], "uncertainty": e["uncertainty"], "unit": EFFECTS[e["id"]].unit,
                 "heldout_gain": e["gain"], "gain_by_signal": e["gain_by_signal"], "gain_by_log": e["gain_by_log"],
                 "ambiguous_with": e["ambiguous_with"], "partial": any_structured or _at_bound(e["id"], e["value"]),
-                "at_bound": _at_bound(e["id"], e["value"])} for e in named]
+                "at_bound": _at_bound(e["id"], e["value"]),
+                **({"exponent": a.search.shape[e["id"]]} if e["id"] in a.search.shape else {})} for e in named]
     verdict = "unexplained_residual" if any_structured else ("explained" if named else "no_missing_effect")
     if any(e["at_bound"] for e in effects):
         verdict = "unexplained_residual"
@@ -368,7 +374,7 @@ def residual_series(a: Analysis) -> dict:
         res0, res1 = a.res_steps[0][li], a.res_steps[-1][li]
         series = {}
         for sig in res0:
-            t = lg.t[:-1][lg.tq_mask] if sig == "torque" else lg.t[lg.masks[sig]]
+            t = lg.t[:-1][lg.masks[sig]] if sig in ("torque", "lockup_speed") else lg.t[lg.masks[sig]]
             series[sig] = {"time_s": t, "before": res0[sig][0], "after": res1[sig][0]}
         logs.append({"log_id": lg.log_id, "end_s": float(lg.t[-1]), "residuals": series})
     return {"signals": SIGNALS, "units": dict(UNITS), "logs": logs}

@@ -43,6 +43,9 @@ class Search:
                 self.n[sig] = self.n.get(sig, 0) + x.shape[1]
         self.base_res = base
         self.cache = {}
+        # the profiled second parameter of every candidate that has one (settings.Candidate.profile),
+        # as its last fit chose it: part of every prediction with that candidate
+        self.shape = {}
 
     def block_scores(self, res_per_log: list[dict], signals) -> tuple[np.ndarray, dict]:
         """(B, K) total score (sum over signals of SSE / (noise^2 N_signal)) and per (log, signal) parts."""
@@ -83,18 +86,22 @@ class Search:
                 out.setdefault(sig, []).append(signal_stats(r[0], self.noise[li][sig])["excess"])
         return out
 
-    def evaluate(self, values: dict, signals) -> list[dict]:
-        """Residuals of every log with effect magnitudes ``values`` (only ``signals`` computed)."""
-        return [residuals(lg, predict(lg, values, signals)) for lg in self.logs]
+    def evaluate(self, values: dict, signals, shape: dict | None = None) -> list[dict]:
+        """Residuals of every log with effect magnitudes ``values`` (only ``signals`` computed);
+        ``shape``: profiled second parameters (default: as last fitted, :attr:`shape`)."""
+        shape = {k: x for k, x in {**self.shape, **(shape or {})}.items() if k in values}
+        return [residuals(lg, predict(lg, values, signals, shape)) for lg in self.logs]
 
     def fit(self, cid: str, accepted: dict) -> dict:
         """Fit and cross-validate candidate ``cid`` on top of ``accepted`` (cached: a fit only
         depends on the accepted effects that move one of its signals)."""
         c = CANDIDATES[cid]
-        key = (cid, tuple(sorted((k, round(v, 12)) for k, v in accepted.items()
+        key = (cid, tuple(sorted((k, round(v, 12), self.shape.get(k)) for k, v in accepted.items()
                                  if set(CANDIDATES[k].signals) & set(c.signals))))
         if key not in self.cache:
             self.cache[key] = self._fit(cid, accepted)
+        if "shape" in self.cache[key]:
+            self.shape[cid] = self.cache[key]["shape"]
         return self.cache[key]
 
     def _fit(self, cid: str, accepted: dict) -> dict:
@@ -104,8 +111,11 @@ class Search:
         if c.bounds[0] < 0.0 < c.bounds[1] and 0.0 not in grid:
             grid = np.sort(np.append(grid, 0.0))
         signals = set(c.signals)  # the accepted effects are part of every prediction
-        values = {**accepted, cid: grid}
-        sc, parts = self.block_scores(self.evaluate(values, signals), signals)
+        n_g = len(grid)
+        prof = np.asarray(c.profile or (np.nan,), float)
+        values = {**accepted, cid: np.tile(grid, len(prof))}
+        shape = {cid: np.repeat(prof, n_g)} if c.profile else None
+        sc, parts = self.block_scores(self.evaluate(values, signals, shape), signals)
         sc0, parts0 = self.block_scores(self.evaluate(dict(accepted), signals), signals)
         if sc is None:
             return {"id": cid, "gain": -np.inf, "value": 0.0, "uncertainty": None, "signals": []}
@@ -116,11 +126,20 @@ class Search:
             train = np.delete(np.arange(self.K), k)
             jt = sc[:, train].sum(axis=1)
             b = int(np.argmin(jt))
-            folds.append(_refine(grid, jt))
+            p = b // n_g
+            folds.append(_refine(grid, jt[p * n_g:(p + 1) * n_g]))
             gain += sc0[k] - sc[b, k]
             for key in parts:
                 gain_parts[key] += parts0[key][0, k] - parts[key][b, k]
-        value = _refine(grid, sc.sum(axis=1))
+        j_all = sc.sum(axis=1)
+        p_best = int(np.argmin(j_all)) // n_g
+        value = _refine(grid, j_all[p_best * n_g:(p_best + 1) * n_g])
+        extra = {}
+        if c.profile:
+            # the second parameter pays like an effect of its own: one margin off the held-out gain
+            gain -= self.s.margin
+            self.shape[cid] = float(prof[p_best])
+            extra = {"shape": float(prof[p_best]), "shape_at_bound": bool(p_best == len(prof) - 1)}
         folds = np.array(folds)
         unc = float(np.sqrt((self.K - 1) / self.K * np.sum((folds - folds.mean()) ** 2)))
         # a step of the grid is the resolution of the fold fits: never claim better than a tenth of it
@@ -132,7 +151,7 @@ class Search:
         return {"id": cid, "gain": float(gain), "value": value, "uncertainty": unc, "signals": sorted(signals),
                 "gain_by_signal": by_signal, "gain_by_log": by_log, "at_bound": bool(
                     abs(value - c.bounds[0]) < 1e-3 * (c.bounds[1] - c.bounds[0])
-                    or abs(value - c.bounds[1]) < 1e-3 * (c.bounds[1] - c.bounds[0]))}
+                    or abs(value - c.bounds[1]) < 1e-3 * (c.bounds[1] - c.bounds[0])), **extra}
 
 
 def refit_jointly(search: Search, accepted: dict, passes: int) -> None:

@@ -46,6 +46,9 @@ MAGNITUDES = {
     "resistance_temperature": 0.03, "ocv_hysteresis": 0.01, "coulomb_friction": 4.0, "viscous_friction": 0.03,
     "gearbox_idle_loss": 4.0, "torque_converter_slip": 0.15, "auxiliary_load": 1500.0, "grade_error": 0.1,
     "current_sensor_offset": 3.0,
+    # --- drive side, issue 13 cause 6 (helper cdrive); lockup_slip is variant-only (the own rig's
+    # dynamic kernel has no slipping lockup clutch): sources.VARIANT_SINGLES
+    "grade_bias": 1.0, "gearbox_idle_loss_power": 5.0,
 }
 PAIRS = [("capacity_fade", "auxiliary_load"), ("resistance_growth", "coulomb_friction"),
          ("rc_polarisation", "current_sensor_offset"), ("resistance_low_soc", "grade_error"),

@@ -17,7 +17,7 @@ from typing import Any
 
 from rigenergy.errors import ConfigError
 from rigenergy.io.config import check_keys, load_schema, read_yaml, validate
-from rigenergy.parameters.effects import EFFECTS
+from rigenergy.parameters.effects import EFFECTS, IDLE_LOSS_EXPONENTS
 
 
 @dataclass(frozen=True)
@@ -28,6 +28,9 @@ class Candidate:
     bounds: tuple[float, float]
     signals: tuple[str, ...]
     unit: str = ""
+    #: a second parameter profiled over these values (its fit picks the best on the training
+    #: blocks, like the magnitude); such a candidate pays ``margin`` per extra parameter
+    profile: tuple[float, ...] = ()
 
 
 CANDIDATES: dict[str, Candidate] = {c.id: c for c in [
@@ -44,6 +47,10 @@ CANDIDATES: dict[str, Candidate] = {c.id: c for c in [
     Candidate("auxiliary_load", (0.0, 6000.0), ("current",)),
     Candidate("grade_error", (-0.3, 0.3), ("torque",)),
     Candidate("current_sensor_offset", (-10.0, 10.0), ("voltage", "soc", "current")),
+    # --- drive side, issue 13 cause 6 (helper cdrive) ---
+    Candidate("grade_bias", (-3.0, 3.0), ("torque",)),
+    Candidate("gearbox_idle_loss_power", (0.0, 20.0), ("torque",), profile=IDLE_LOSS_EXPONENTS[1:]),
+    Candidate("lockup_slip", (0.0, 0.1), ("lockup_speed",)),
 ]}
 for _c in CANDIDATES.values():
     assert _c.id in EFFECTS, _c.id
@@ -64,7 +71,8 @@ class Settings:
     ambiguity: float = 0.25            # runner-up within this fraction of the winner's gain: ambiguous
     # excess (rms^2/noise^2 - 1) per signal above which a residual counts as structured
     residual_threshold: dict = field(default_factory=lambda: {"voltage": 1.0, "soc": 2.0, "current": 1.0,
-                                                               "torque": 1.0, "motor_speed": 6.5})
+                                                               "torque": 1.0, "motor_speed": 6.5,
+                                                               "lockup_speed": 1.0})
     max_effects: int = 4
     refit_passes: int = 20             # coordinate-descent passes over the accepted effects (until converged)
     # consistency rule: a candidate that, with the effects accepted so far refitted around it, makes
@@ -76,10 +84,12 @@ class Settings:
     # without any missing effect (calibration on 12 effect-free rig logs, seeds 1001-1012, of
     # 2026-12-12; the workflow recomputes it, rule discrepancy_calibration); gaps are measured above it
     excess_floor: dict = field(default_factory=lambda: {"voltage": 0.12, "soc": 0.04, "current": 0.23,
-                                                         "torque": 0.30, "motor_speed": 5.2})
+                                                         "torque": 0.30, "motor_speed": 5.2,
+                                                         "lockup_speed": 0.3})
     smooth_samples: int = 11
     noise_floor: dict = field(default_factory=lambda: {"voltage": 0.1, "soc": 0.03, "current": 0.3,
-                                                        "torque": 1.0, "motor_speed": 0.5})
+                                                        "torque": 1.0, "motor_speed": 0.5,
+                                                        "lockup_speed": 0.05})
     candidates: tuple[str, ...] = tuple(CANDIDATES)
 
     @classmethod

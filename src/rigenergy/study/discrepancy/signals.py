@@ -29,10 +29,11 @@ import numpy as np
 from scipy.signal import lfilter
 
 from rigenergy.components import battery as bat
+from rigenergy.components.driveline import topology
 from rigenergy.components.motor import EfficiencyMap
 from rigenergy.components.power_electronics import dc_power_W
-from rigenergy.parameters.effects import (HYSTERESIS_RATE_PER_AH, LOW_SOC_KNEE_PCT, RC_TAU_S,
-                                          TEMPERATURE_REFERENCE_C)
+from rigenergy.parameters.effects import (HYSTERESIS_RATE_PER_AH, IDLE_LOSS_REFERENCE_RADPS, LOW_SOC_KNEE_PCT,
+                                          RC_TAU_S, TEMPERATURE_REFERENCE_C)
 from rigenergy.parameters.vehicle import Vehicle, batched, get_value, with_values
 from rigenergy.simulation.cycle import Cycle
 from rigenergy.simulation.qss import simulate_qss
@@ -42,10 +43,11 @@ from rigenergy.study.estimation.transmission import TransmissionProblem, transmi
 from rigenergy.study.ingest.kind import log_source
 from rigenergy.units import KMH_PER_MPS, S_PER_H
 
-SIGNALS = ("voltage", "soc", "current", "torque", "motor_speed")
-UNITS = {"voltage": "V", "soc": "%-points", "current": "A", "torque": "N*m", "motor_speed": "rad/s"}
+SIGNALS = ("voltage", "soc", "current", "torque", "motor_speed", "lockup_speed")
+UNITS = {"voltage": "V", "soc": "%-points", "current": "A", "torque": "N*m", "motor_speed": "rad/s",
+         "lockup_speed": "rad/s"}
 LABELS = {"voltage": "battery voltage", "soc": "BMS SOC", "current": "battery current", "torque": "motor torque",
-          "motor_speed": "motor speed (open clutch)"}
+          "motor_speed": "motor speed (open clutch)", "lockup_speed": "motor speed (closed clutch)"}
 
 BMS_REST_S = 20.0      # the BMS re-estimates its SOC from the OCV after this long at a standstill
 BMS_REST_TAU_S = 15.0  # ... pulling its SOC towards that estimate with this time constant
@@ -129,6 +131,8 @@ class LogInputs:
     source: dict | None = None  # the log's kind (rigenergy.study.ingest.kind.log_source)
     bms: dict | None = None     # the BMS model chosen for this log (chain.bms_model)
     voltage_noise_V: float = 0.3  # the voltage's noise, for the prior of the initial-SOC offset
+    w_measured: np.ndarray | None = None  # measured motor speed at the start of every interval (rad/s)
+    speed_raw: np.ndarray | None = None   # vehicle speed (m/s) as measured, not smoothed
 
 
 def _fill(x: np.ndarray) -> np.ndarray:
@@ -269,7 +273,8 @@ def prepare_log(table, vehicle: Vehicle, log_id: str, settings: Settings = Setti
     tq_measured = 0.5 * (motor_t[1:] + motor_t[:-1])
     masks = {"voltage": ok_bat & np.isfinite(raw["battery_soc_pct"]), "soc": np.isfinite(raw["battery_soc_pct"]),
              "current": ok_bat & np.isfinite(raw["motor_torque_Nm"]) & np.isfinite(raw["motor_speed_rpm"]),
-             "torque": tq_mask}
+             "torque": tq_mask, "lockup_speed": tq_mask & np.isfinite(raw["motor_speed_rpm"][:-1])
+             & np.isfinite(raw["motor_speed_rpm"][1:])}
     trans = _open_clutch(table, vehicle, log_id)
     if trans is not None:
         masks["motor_speed"] = trans.mask
@@ -281,7 +286,8 @@ def prepare_log(table, vehicle: Vehicle, log_id: str, settings: Settings = Setti
         del masks[k]  # a signal without a usable sample in this log is not modelled
     return LogInputs(log_id, vehicle, t, dt, seg, reset, seg_start, gap_charge, cur, volt, temp, soc_bms, speed, grade, lock, motor_w,
                      motor_t, still, blocks, masks, bms_step, gain, basis, cyc, tq_measured, tq_mask, trans, source=kind,
-                     bms=bms, voltage_noise_V=v_noise)
+                     bms=bms, voltage_noise_V=v_noise, w_measured=motor_w[:-1],
+                     speed_raw=_speed_mps(raw, vehicle, 1))
 
 
 # ----------------------------------------------------------------------------- signal models
@@ -359,38 +365,83 @@ TORQUE_PARAMS = {"coulomb_friction": "driveline.transmission.coulomb_friction_Nm
                  "gearbox_idle_loss": "driveline.gearbox.idle_loss_W_per_radps"}
 
 
-def _torque_signal(log: LogInputs, values: dict, nb: int) -> np.ndarray:
+def _grade_rows(values: dict, nb: int) -> tuple[np.ndarray, np.ndarray]:
+    """(scale, bias) of the grade sensor per row: logged = true (1 + scale) + bias (bias in %-points)."""
+    g_err = np.broadcast_to(np.asarray(values.get("grade_error", 0.0), float).ravel(), (nb,))
+    g_bias = np.broadcast_to(np.asarray(values.get("grade_bias", 0.0), float).ravel(), (nb,))
+    return g_err, g_bias
+
+
+def _true_grade(log: LogInputs, scale: float, bias_pct: float) -> np.ndarray:
+    """The true grade (rise/run) behind the logged one for a grade sensor's scale and bias."""
+    return (log.grade - bias_pct / 100.0) / (1.0 + scale)
+
+
+def _idle_loss_power_torque(log: LogInputs, values: dict, nb: int, shape: dict) -> np.ndarray | float:
+    """Motor torque (B, T - 1) of ``gearbox_idle_loss_power`` beyond the model: with the clutch
+    closed the gearbox input turns with the motor, so the loss P0 = m w_ref (w / w_ref)^k at the input
+    adds P0 / w = m (w / w_ref)^(k - 1) to the motor torque (exactly what the backward model adds
+    for a loss at the first stage's input; the torque residual uses closed-clutch samples only)."""
+    m = np.asarray(values.get("gearbox_idle_loss_power", 0.0), float).ravel()
+    if not np.any(m):
+        return 0.0
+    k = np.broadcast_to(np.asarray(shape.get("gearbox_idle_loss_power", 2.0), float).ravel(), (nb,))
+    w_in = 0.5 * (log.speed[1:] + log.speed[:-1]) / float(log.vehicle.wheel_radius_m) * topology(log.vehicle).ratio
+    x = np.maximum(w_in, 0.0)[None, :] / IDLE_LOSS_REFERENCE_RADPS
+    return np.broadcast_to(m, (nb,))[:, None] * np.where(x > 0.0, x ** (k[:, None] - 1.0), 0.0)
+
+
+def _torque_signal(log: LogInputs, values: dict, nb: int, shape: dict | None = None) -> np.ndarray:
     """Quasi-static motor torque (B, T - 1) over the smoothed measured speed and the logged grade."""
+    base = {k: x for k, x in values.items() if k != "gearbox_idle_loss_power"}
+    return _qss_torque(log, base, nb) + _idle_loss_power_torque(log, values, nb, shape or {})
+
+
+def _qss_torque(log: LogInputs, values: dict, nb: int) -> np.ndarray:
+    """:func:`_torque_signal` without ``gearbox_idle_loss_power`` (the batched QSS)."""
     v = log.vehicle
     over = {}
     for eid, name in TORQUE_PARAMS.items():
         if eid in values:
             over[name] = float(get_value(v, name)) + np.broadcast_to(np.asarray(values[eid], float).ravel(), (nb,))
-    g_err = np.broadcast_to(np.asarray(values.get("grade_error", 0.0), float).ravel(), (nb,))
-    varying_grade = np.any(g_err != g_err[0])
+    g_err, g_bias = _grade_rows(values, nb)
     veh = v
     if over:
         veh, _ = batched(v, {k: np.asarray(x, float) for k, x in over.items()})
-    if varying_grade:  # the grade is a cycle input: simulate a few nodes, interpolate per sample
-        nodes = np.unique(np.round(np.linspace(g_err.min(), g_err.max(), min(7, nb)), 12))
+    temp, soc0 = float(np.mean(log.temp)), float(log.soc_bms[0])
+    for gid, g in (("grade_error", g_err), ("grade_bias", g_bias)):
+        if np.all(g == g[0]):
+            continue
+        # the grade is a cycle input: simulate a few nodes of the one varying grade parameter,
+        # interpolate per sample (the others are fixed in a candidate's fit)
+        nodes = np.unique(np.round(np.linspace(g.min(), g.max(), min(7, nb)), 12))
         if len(nodes) < nb:
             fixed = {k: float(np.ravel(x)[0]) for k, x in values.items()}  # only the grade varies
-            tq_nodes = np.vstack([_torque_signal(log, {**fixed, "grade_error": float(g)}, 1)[0] for g in nodes])
-            idx = np.clip(np.searchsorted(nodes, g_err) - 1, 0, len(nodes) - 2)
-            w = (g_err - nodes[idx]) / (nodes[idx + 1] - nodes[idx])
+            tq_nodes = np.vstack([_qss_torque(log, {**fixed, gid: float(x)}, 1)[0] for x in nodes])
+            idx = np.clip(np.searchsorted(nodes, g) - 1, 0, len(nodes) - 2)
+            w = (g - nodes[idx]) / (nodes[idx + 1] - nodes[idx])
             return (1.0 - w)[:, None] * tq_nodes[idx] + w[:, None] * tq_nodes[idx + 1]
-    if not varying_grade:
-        cyc = replace(log.cycle, grade=log.grade / (1.0 + float(g_err[0])))
-        r = simulate_qss(veh, cyc, battery_temperature_C=float(np.mean(log.temp)), soc0_pct=float(log.soc_bms[0]))
+        break
+    if np.all(g_err == g_err[0]) and np.all(g_bias == g_bias[0]):
+        cyc = replace(log.cycle, grade=_true_grade(log, float(g_err[0]), float(g_bias[0])))
+        r = simulate_qss(veh, cyc, battery_temperature_C=temp, soc0_pct=soc0)
         tq = np.broadcast_to(r.series["motor_torque_Nm"], (nb, len(log.t) - 1))
         return np.asarray(tq)
     rows = []
     for k in range(nb):
         vk = veh if not over else with_values(v, {n_: float(np.asarray(x)[k]) for n_, x in over.items()})
-        cyc = replace(log.cycle, grade=log.grade / (1.0 + float(g_err[k])))
-        rows.append(simulate_qss(vk, cyc, battery_temperature_C=float(np.mean(log.temp)),
-                                 soc0_pct=float(log.soc_bms[0])).series["motor_torque_Nm"])
+        cyc = replace(log.cycle, grade=_true_grade(log, float(g_err[k]), float(g_bias[k])))
+        rows.append(simulate_qss(vk, cyc, battery_temperature_C=temp, soc0_pct=soc0).series["motor_torque_Nm"])
     return np.vstack(rows)
+
+
+def _lockup_speed_signal(log: LogInputs, values: dict, nb: int) -> np.ndarray:
+    """Motor speed (B, T - 1) at the start of the closed-clutch intervals: the turbine (gearbox input)
+    speed from the measured vehicle and wheel speeds (not smoothed: their noise stays white and is
+    part of the noise level), times 1 + ``lockup_slip`` (an engaged clutch that slips)."""
+    slip = np.broadcast_to(np.asarray(values.get("lockup_slip", 0.0), float).ravel(), (nb,))
+    w_t = log.speed_raw[:-1] / float(log.vehicle.wheel_radius_m) * topology(log.vehicle).ratio
+    return (1.0 + slip)[:, None] * w_t[None, :]
 
 
 def _speed_signal(log: LogInputs, values: dict, nb: int) -> np.ndarray:
@@ -413,10 +464,11 @@ def _speed_signal(log: LogInputs, values: dict, nb: int) -> np.ndarray:
     return out
 
 
-def predict(log: LogInputs, values: dict, signals=SIGNALS) -> dict:
+def predict(log: LogInputs, values: dict, signals=SIGNALS, shape: dict | None = None) -> dict:
     """Model predictions (B, T) of the measured signals with effect magnitudes ``values``
-    (id -> scalar or (B,) array). Only the requested signals are computed."""
-    sizes = [np.size(x) for x in values.values()] or [1]
+    (id -> scalar or (B,) array). Only the requested signals are computed. ``shape``: the profiled
+    second parameter of a candidate (id -> scalar or (B,) array; ``gearbox_idle_loss_power``: k)."""
+    sizes = [np.size(x) for x in values.values()] + [np.size(x) for x in (shape or {}).values()] or [1]
     nb = max(sizes)
     out = {}
     # only the signals this log carries (a bench log: voltage and SOC; no open-clutch interval: no speed)
@@ -431,7 +483,9 @@ def predict(log: LogInputs, values: dict, signals=SIGNALS) -> dict:
     if "current" in signals:
         out["current"] = _current_signal(log, values, nb)
     if "torque" in signals:
-        out["torque"] = _torque_signal(log, values, nb)
+        out["torque"] = _torque_signal(log, values, nb, shape)
+    if "lockup_speed" in signals:
+        out["lockup_speed"] = _lockup_speed_signal(log, values, nb)
     if "motor_speed" in signals and log.trans is not None:
         out["motor_speed"] = _speed_signal(log, values, nb)
     return out
@@ -468,6 +522,9 @@ def residuals(log: LogInputs, pred: dict) -> dict:
     if "torque" in pred:
         m = log.masks["torque"]
         res["torque"] = log.tq_measured[m][None, :] - pred["torque"][:, m]
+    if "lockup_speed" in pred:
+        m = log.masks["lockup_speed"]
+        res["lockup_speed"] = log.w_measured[m][None, :] - pred["lockup_speed"][:, m]
     if "motor_speed" in pred and "motor_speed" in log.masks:
         m = log.masks["motor_speed"]
         res["motor_speed"] = log.trans.motor_radps[m][None, :] - pred["motor_speed"][:, m]
@@ -482,8 +539,8 @@ def soc0_window(log: LogInputs) -> np.ndarray:
 
 def block_index(log: LogInputs, signal: str) -> np.ndarray:
     """The cross-validation block of every residual sample of ``signal``."""
-    if signal == "torque":
-        return log.blocks[:-1][log.masks["torque"]]
+    if signal in ("torque", "lockup_speed"):
+        return log.blocks[:-1][log.masks[signal]]
     return log.blocks[log.masks[signal]]
 
 

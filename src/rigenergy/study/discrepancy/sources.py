@@ -29,15 +29,24 @@ VARIANT_SINGLES = [
     ("coulomb_friction_pump", {"coulomb_friction": 4.0}, {}),
     ("turbine_friction", {"gearbox_idle_loss": 5.0}, {"turbine_friction_Nm": 5.0}),
     ("grade_error", {"grade_error": 0.1}, {}),
+    # --- drive side, issue 13 cause 6 (helper cdrive): an additive grade-sensor bias; a churning
+    # gearbox loss P0 = m w_ref (w / w_ref)^1.5 (k = 1.5: neither a friction torque, k = 1, nor a
+    # torque proportional to speed, k = 2, which with the clutch closed is the pump shaft's
+    # viscous_friction: docs/discrepancy.md); an engaged lockup clutch slipping 3 %
+    ("grade_bias", {"grade_bias": 1.0}, {"grade_bias_pct": 1.0}),
+    ("gearbox_idle_loss_power_k1.5", {"gearbox_idle_loss_power": 5.0}, {"idle_loss_power": (5.0, 1.5)}),
+    ("lockup_slip", {"lockup_slip": 0.03}, {}),
 ]
 VARIANT_PAIRS = [("capacity_fade+auxiliary_load", {"capacity_fade": 0.12, "auxiliary_load": 1500.0}, {}),
                  ("resistance_growth+coulomb_friction", {"resistance_growth": 0.3, "coulomb_friction": 4.0}, {})]
 #: Outside the vocabulary: the right answer is ``unexplained_residual`` (names the signal and region).
-VARIANT_OUT = [("voltage_sensor_gain", {"voltage_gain": 0.012}), ("grade_bias", {"grade_bias_pct": 1.0})]
+VARIANT_OUT = [("voltage_sensor_gain", {"voltage_gain": 0.012}),
+               # --- drive side (cdrive): a brake that drags only above 9 km/h (about 12 N m at the motor)
+               ("brake_drag_above_9kmh", {"brake_drag_N": 1000.0, "brake_drag_above_kmh": 9.0})]
 #: Effects the variant rig applies through the plant or the logger (the rest of ``effects`` are
 #: translated by :func:`_truth`).
 _PLANT = ("capacity_fade", "resistance_growth", "rc_polarisation", "auxiliary_load", "current_sensor_offset",
-          "coulomb_friction", "viscous_friction", "grade_error")
+          "coulomb_friction", "viscous_friction", "grade_error", "lockup_slip")
 
 
 def variant_cases(seeds=(1, 2), free_seeds=(101, 102, 103, 104), bench: bool = True) -> list[dict]:
@@ -59,6 +68,9 @@ def variant_cases(seeds=(1, 2), free_seeds=(101, 102, 103, 104), bench: bool = T
         for s in seeds:
             out.append({"name": f"variant_outside_{name}_{s}", "kind": "left_out", "effects": {name: 1.0},
                         "seed": s, "left_out": [], "outside": True, "rig": "variant", "variant": extra})
+    for s in seeds:  # (cdrive) effect-free with a cold drive at -4 degC: the BMS's charge derating binds
+        out.append({"name": f"variant_free_cold_derating_{s}", "kind": "effect_free", "effects": {}, "seed": 300 + s,
+                    "left_out": [], "rig": "variant", "variant": {}, "logs": ["va-deep", "va-frozen"]})
     if bench:
         for s in seeds:
             out.append({"name": f"variant_bench_capacity_fade_{s}", "kind": "single", "effects": {"capacity_fade": 0.12},
