@@ -399,6 +399,10 @@ def _torque_signal(log: LogInputs, values: dict, nb: int, shape: dict | None = N
 
 def _qss_torque(log: LogInputs, values: dict, nb: int) -> np.ndarray:
     """:func:`_torque_signal` without ``gearbox_idle_loss_power`` (the batched QSS)."""
+    if nb > 1 and all(np.all(np.ravel(x) == np.ravel(x)[0]) for x in values.values()):
+        # nothing varies between the rows (another candidate's grid): one row, broadcast
+        one = {k: float(np.ravel(x)[0]) for k, x in values.items()}
+        return np.broadcast_to(_qss_torque(log, one, 1), (nb, len(log.t) - 1))
     v = log.vehicle
     over = {}
     for eid, name in TORQUE_PARAMS.items():
