@@ -336,14 +336,14 @@ def _dc_power(v: Vehicle, truth: VariantTruth, t_m: np.ndarray, w: np.ndarray) -
 
 
 def drive_signals(v: Vehicle, truth: VariantTruth, segments: list[dict], repeat: int, soc0: float, temp0: float,
-                  amb: float, passes: int = 4) -> dict:
+                  amb: float, passes: int = 8) -> dict:
     """Every DT_S: speed, pump speed, motor torque, clutch, grade, pack current, voltage, SOC, temperature.
 
     The BMS limits the charge current (``truth.bms_derating``: the vehicle file's
     ``battery.bms_limits`` at the pack's temperature and SOC, :func:`rigenergy.components.battery.
     bms_current_factors`): the mechanics are run again with a regeneration torque floor where the
     pack's current went beyond the limit (the rest of the braking goes to the friction brakes),
-    until no step exceeds it by more than 1 A (at most ``passes`` runs)."""
+    until no step exceeds it by more than 0.1 A (at most ``passes`` runs)."""
     v_ref, grade = profile(segments, repeat)
     out = np.empty((4, len(v_ref)))
     t_floor = np.full(len(v_ref), -np.inf)
@@ -360,13 +360,15 @@ def drive_signals(v: Vehicle, truth: VariantTruth, segments: list[dict], repeat:
             break
         fc, _ = bat.bms_current_factors(b, soc, temp)
         i_lim = -fc * b.cell.max_charge_current_A * b.cells_in_parallel
-        over = (i < i_lim - 1.0) & (t_m < 0.0)
-        if not np.any(over):
+        floored = np.isfinite(t_floor) & (t_m < 0.0) & (t_m <= t_floor + 1e-9)
+        over = (i < i_lim - 0.1) & (t_m < 0.0)
+        if not np.any(over | (floored & (i > i_lim + 0.1))):
             break
-        # the regenerating torque scaled to the admissible charge power (with its aux share)
+        # the regenerating torque scaled to the admissible charge power (with its aux share), both
+        # ways where the floor already acts (the motor's losses make one scaling inexact)
         p_aux = (v.aux_power_W + truth.effects.get("auxiliary_load", 0.0)) / v.dcdc_efficiency
-        share = np.clip((i_lim * u - p_aux) / np.minimum(p_dc - p_aux, -1e-9), 0.0, 1.0)
-        t_floor = np.where(over, np.maximum(t_floor, t_m * share), t_floor)
+        share = np.clip((i_lim * u - p_aux) / np.minimum(p_dc - p_aux, -1e-9), 0.0, 2.0)
+        t_floor = np.where(over | floored, np.minimum(t_m * share, 0.0), t_floor)
     return {"v": speed, "w": w, "t": t_m, "lock": lock, "grade": grade, "i": i, "u": u, "soc": soc, "temp": temp}
 
 
@@ -413,7 +415,7 @@ LOGS = {"va-deep": {"segments": DEEP, "repeat": 5, "soc0": 45.0, "temp0": 27.0, 
         "va-cold": {"segments": COLD, "repeat": 4, "soc0": 88.0, "temp0": 8.0, "amb": 1.0},
         "va-bench": {"bench_s": 1800.0, "soc0": 80.0, "temp0": 22.0, "amb": 20.0},
         # the cold drive just below freezing: the BMS derates the charge current (battery.bms_limits)
-        "va-frozen": {"segments": COLD, "repeat": 4, "soc0": 80.0, "temp0": -4.0, "amb": -8.0}}
+        "va-frozen": {"segments": COLD, "repeat": 4, "soc0": 80.0, "temp0": -8.0, "amb": -12.0}}
 
 
 def make_variant_logs(truth: VariantTruth, seed: int, out_dir: str | Path, logs=("va-deep", "va-cold"),

@@ -412,7 +412,7 @@ def _qss_torque(log: LogInputs, values: dict, nb: int) -> np.ndarray:
     veh = v
     if over:
         veh, _ = batched(v, {k: np.asarray(x, float) for k, x in over.items()})
-    temp, soc0 = float(np.mean(log.temp)), float(log.soc_bms[0])
+    temp, soc0 = _qss_temperature(log), float(log.soc_bms[0])
     for gid, g in (("grade_error", g_err), ("grade_bias", g_bias)):
         if np.all(g == g[0]):
             continue
@@ -437,6 +437,21 @@ def _qss_torque(log: LogInputs, values: dict, nb: int) -> np.ndarray:
         cyc = replace(log.cycle, grade=_true_grade(log, float(g_err[k]), float(g_bias[k])))
         rows.append(simulate_qss(vk, cyc, battery_temperature_C=temp, soc0_pct=soc0).series["motor_torque_Nm"])
     return np.vstack(rows)
+
+
+def _qss_temperature(log: LogInputs):
+    """The battery temperature the torque's QSS runs at: the log's mean, or the measured series (per
+    interval) where the BMS's current limits (``battery.bms_limits``) change over the log's
+    temperature range -- the temperature reaches the torque only through those limits (measured on
+    the variant's -8 degC drive: with the mean, the descents' torque residual ran from +2.4 to
+    -3.7 N m as the pack warmed by 0.7 K, a charge limit of 6-8 A)."""
+    b = log.vehicle.battery
+    if b.bms_temperature_C is not None:
+        lo, hi = float(np.min(log.temp)), float(np.max(log.temp))
+        f = bat.bms_current_factors(b, None, np.array([lo, hi]))
+        if abs(f[0][1] - f[0][0]) > 1e-6 or abs(f[1][1] - f[1][0]) > 1e-6:
+            return np.ascontiguousarray(log.temp[:-1])
+    return float(np.mean(log.temp))
 
 
 def _lockup_speed_signal(log: LogInputs, values: dict, nb: int) -> np.ndarray:

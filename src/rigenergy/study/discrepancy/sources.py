@@ -68,7 +68,7 @@ def variant_cases(seeds=(1, 2), free_seeds=(101, 102, 103, 104), bench: bool = T
         for s in seeds:
             out.append({"name": f"variant_outside_{name}_{s}", "kind": "left_out", "effects": {name: 1.0},
                         "seed": s, "left_out": [], "outside": True, "rig": "variant", "variant": extra})
-    for s in seeds:  # (cdrive) effect-free with a cold drive at -4 degC: the BMS's charge derating binds
+    for s in seeds:  # (cdrive) effect-free with a cold drive at -8 degC: the BMS's charge derating binds
         out.append({"name": f"variant_free_cold_derating_{s}", "kind": "effect_free", "effects": {}, "seed": 300 + s,
                     "left_out": [], "rig": "variant", "variant": {}, "logs": ["va-deep", "va-frozen"]})
     if bench:
