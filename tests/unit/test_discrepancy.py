@@ -332,3 +332,15 @@ def test_grade_bias_and_scale_differ_on_flat_and_steep_ground():
         grade = np.array([0.0, 0.14, -0.14])
     np.testing.assert_allclose(_true_grade(_L, 0.1, 0.0), [0.0, 0.14 / 1.1, -0.14 / 1.1])
     np.testing.assert_allclose(_true_grade(_L, 0.0, 1.0), [-0.01, 0.13, -0.15])
+
+
+def test_a_profiled_exponent_at_its_upper_end_is_not_named():
+    """gearbox_idle_loss_power's exponent k is profiled up to 2.5: a fit there is a shape that does
+    not fit (rejected at_bound, like a magnitude on its bound); inside the profile it is judged as usual."""
+    s = Settings(margin=0.05, consistency=0.05)
+    structured = {"torque": [5.0, 4.0]}
+    fit = {"id": "gearbox_idle_loss_power", "value": 3.0, "gain": 1.0, "gain_by_signal": {"torque": 1.0},
+           "shape": 2.5, "shape_at_bound": True}
+    r = rejection(fit, structured, s)
+    assert r["reason"] == "at_bound" and r["bound"] == 2.5
+    assert rejection(dict(fit, shape=1.5, shape_at_bound=False), structured, s) is None
