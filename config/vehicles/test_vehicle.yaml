@@ -78,11 +78,12 @@ battery:                      # LFP pack from cells [A]; Epiroc's battery rigs u
     mass_kg: 2.0
   bms_limits:                 # the BMS's current derating [A]: LFP cells are charged only above 0 degC and at
     # reduced rates in the cold (typical LFP data sheets: charge 0-55 degC, discharge -20-60 degC);
-    # the factors multiply the cell limits above; full rates from 8 degC and between 5 and 95 % SOC
+    # the factors multiply the cell limits above; full rates from 8 degC and between 5 and 98 % SOC
+    # (above 98 % the controller does not regenerate anyway: controller.regen_soc_max_pct)
     temperature_C:        [-10, 0, 5, 8]
     charge_factor:        [0.0, 0.15, 0.5, 1.0]
     discharge_factor:     [0.6, 1.0, 1.0, 1.0]
-    soc_pct:              [0, 5, 95, 100]
+    soc_pct:              [0, 5, 98, 100]
     charge_soc_factor:    [1.0, 1.0, 1.0, 0.2]
     discharge_soc_factor: [0.3, 1.0, 1.0, 1.0]
   ocv:                        # typical LFP cell curve: flat plateau 3.25-3.34 V [A]
