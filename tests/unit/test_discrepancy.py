@@ -298,7 +298,8 @@ def test_bms_limits_derate_the_charge_current_in_the_cold(tmp_path):
     fc, fd = bat.bms_current_factors(v.battery, 50.0, np.array([-10.0, 0.0, 8.0, 25.0]))
     np.testing.assert_allclose(fc, [0.0, 0.15, 1.0, 1.0])
     np.testing.assert_allclose(fd, [0.6, 1.0, 1.0, 1.0])
-    assert bat.bms_current_factors(v.battery, 97.5, 25.0)[0] == pytest.approx(0.6)
+    assert bat.bms_current_factors(v.battery, 99.0, 25.0)[0] == pytest.approx(0.6)
+    assert bat.bms_current_factors(v.battery, 97.5, 25.0)[0] == pytest.approx(1.0)  # full up to the regen cutoff
     ocv, r = bat.ocv_V(v.battery, 50.0), bat.resistance_ohm(v.battery, 50.0, 0.0)
     i_min, _ = bat.current_limits_A(v.battery, ocv, r, 50.0, 0.0)
     assert i_min == pytest.approx(-0.15 * 100 * 2)

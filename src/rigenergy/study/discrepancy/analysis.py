@@ -388,6 +388,8 @@ PLAIN = {
     "resistance_growth": lambda m, u: f"internal resistance {100 * (1 + m):.0f} +/- {100 * u:.0f} % of the table",
     "auxiliary_load": lambda m, u: f"an unmodelled constant consumer of {m / 1000:.2f} +/- {u / 1000:.2f} kW",
     "current_sensor_offset": lambda m, u: f"the logged current reads {m:.2f} +/- {u:.2f} A too high",
+    "grade_bias": lambda m, u: f"the logged grade reads {m:.2f} +/- {u:.2f} %-points too high",
+    "lockup_slip": lambda m, u: f"the engaged lockup clutch slips {100 * m:.2f} +/- {100 * u:.2f} %",
 }
 REGION_LABELS = {"soc_pct": ("SOC", "%"), "temperature_C": ("battery temperature", "degC"),
                  "current_A": ("battery current", "A"), "speed_kmh": ("speed", "km/h"), "grade_pct": ("grade", "%")}
