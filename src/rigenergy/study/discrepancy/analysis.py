@@ -53,8 +53,9 @@ def rejection(fit: dict, excess: dict, settings: Settings) -> dict | None:
     if fit.get("id") in CANDIDATES and _at_bound(fit["id"], fit.get("value", 0.0)):
         # a fit on its physical bound is not a magnitude but a sign that the shape does not fit
         return {"reason": "at_bound", "bound": fit["value"]}
-    if fit.get("shape_at_bound"):  # the same for a shaped candidate's second parameter
-        return {"reason": "at_bound", "bound": fit["shape"], "parameter": CANDIDATES[fit["id"]].shape[0]}
+    if fit.get("shape_at_bound"):  # the same for a candidate's second parameter (time constant, exponent)
+        c = CANDIDATES[fit["id"]]
+        return {"reason": "at_bound", "bound": fit["shape"], "parameter": c.shape[0] if c.shape else "exponent"}
     by = fit.get("gain_by_signal", {})
     change = fit.get("joint_change", by)
     worse = {sig: -g for sig, g in change.items() if -g > settings.consistency}
@@ -67,8 +68,8 @@ def rejection(fit: dict, excess: dict, settings: Settings) -> dict | None:
 
 
 def _covariates(lg: LogInputs, signal: str, soc_model: np.ndarray) -> dict:
-    if signal == "torque":
-        sel = lambda x: x[:-1][lg.tq_mask]
+    if signal in ("torque", "lockup_speed"):
+        sel = lambda x: x[:-1][lg.masks[signal]]
     else:
         m = lg.masks[signal]
         sel = lambda x: x[m]
@@ -318,11 +319,12 @@ def _effect_findings(a: Analysis, li: int, sig_out: dict, partial: bool) -> list
 
 
 def shape_params(e: dict) -> dict:
-    """A shaped effect's second parameter by name (``rc_polarisation``: ``{"tau_s": ...}``; else empty)."""
+    """An effect's second parameter by name (``rc_polarisation``: ``{"tau_s": ...}``; a profiled one,
+    ``gearbox_idle_loss_power``: ``{"exponent": k}``; else empty)."""
     c = CANDIDATES[e["id"]]
-    if c.shape is None or "shape" not in e:
+    if "shape" not in e or (c.shape is None and not c.profile):
         return {}
-    return {c.shape[0].removeprefix(e["id"] + "_"): e["shape"]}
+    return {c.shape[0].removeprefix(e["id"] + "_") if c.shape else "exponent": e["shape"]}
 
 
 def _at_bound(eid: str, value: float) -> bool:
@@ -424,7 +426,7 @@ def residual_series(a: Analysis) -> dict:
         res0, res1 = a.res_steps[0][li], a.res_steps[-1][li]
         series = {}
         for sig in res0:
-            t = lg.t[:-1][lg.tq_mask] if sig == "torque" else lg.t[lg.masks[sig]]
+            t = lg.t[:-1][lg.masks[sig]] if sig in ("torque", "lockup_speed") else lg.t[lg.masks[sig]]
             series[sig] = {"time_s": t, "before": res0[sig][0], "after": res1[sig][0]}
         logs.append({"log_id": lg.log_id, "end_s": float(lg.t[-1]), "residuals": series})
     return {"signals": SIGNALS, "units": dict(UNITS), "logs": logs}
@@ -439,6 +441,8 @@ PLAIN = {
     "auxiliary_load": lambda m, u: f"an unmodelled constant consumer of {m / 1000:.2f} +/- {u / 1000:.2f} kW",
     "current_sensor_offset": lambda m, u: f"the logged current reads {m:.2f} +/- {u:.2f} A too high",
     "voltage_sensor_gain": lambda m, u: f"the logged voltage reads {100 * m:.2f} +/- {100 * u:.2f} % too high",
+    "grade_bias": lambda m, u: f"the logged grade reads {m:.2f} +/- {u:.2f} %-points too high",
+    "lockup_slip": lambda m, u: f"the engaged lockup clutch slips {100 * m:.2f} +/- {100 * u:.2f} %",
 }
 REGION_LABELS = {"soc_pct": ("SOC", "%"), "temperature_C": ("battery temperature", "degC"),
                  "current_A": ("battery current", "A"), "speed_kmh": ("speed", "km/h"), "grade_pct": ("grade", "%")}

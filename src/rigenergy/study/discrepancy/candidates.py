@@ -101,11 +101,19 @@ class Search:
                 out.setdefault(sig, []).append(signal_stats(r[0], self.noise[li][sig])["excess"])
         return out
 
-    def evaluate(self, values: dict, signals) -> list[dict]:
+    def profiled(self, values: dict, shape: dict | None = None) -> dict:
+        """The profiled second parameters (settings.Candidate.profile) of the candidates in ``values``:
+        ``shape`` where given, else as last fitted (:attr:`shape`); the signal models take them apart."""
+        sh = {**self.shape, **(shape or {})}
+        return {k: x for k, x in sh.items() if k in values and k in CANDIDATES and CANDIDATES[k].profile}
+
+    def evaluate(self, values: dict, signals, shape: dict | None = None) -> list[dict]:
         """Residuals of every log with effect magnitudes ``values`` (only ``signals`` computed; the
-        shaped candidates' shape parameters from :meth:`with_shapes`)."""
+        shaped candidates' shape parameters from :meth:`with_shapes`, the profiled ones from
+        :meth:`profiled`, ``shape`` overriding)."""
+        prof = self.profiled(values, shape) or None
         values = self.with_shapes(values)
-        return [residuals(lg, _requested(predict(lg, values, signals), signals)) for lg in self.logs]
+        return [residuals(lg, _requested(predict(lg, values, signals, prof), signals)) for lg in self.logs]
 
     def scores_shaped(self, cid: str, accepted: dict, grid: np.ndarray, sgrid: np.ndarray, signals):
         """:meth:`block_scores` of the magnitude x shape grid of a shaped candidate (rows shape-major)
@@ -121,7 +129,7 @@ class Search:
         ns, nm = len(sgrid), len(w)
         total, parts = None, {}
         for li, lg in enumerate(self.logs):
-            pred = _requested(predict(lg, values, signals), signals)
+            pred = _requested(predict(lg, values, signals, self.profiled(accepted) or None), signals)
             slope = pred.pop("voltage_slope", None)
             res = residuals(lg, pred)  # without the slope: the voltage's SOC offset is not yet profiled out
             for sig in signals:
@@ -174,10 +182,14 @@ class Search:
         signals = set(c.signals)  # the accepted effects are part of every prediction
         m = len(grid)
         sgrid = _shape_grid(c)
-        if sgrid is None:
-            sc, parts = self.block_scores(self.evaluate({**accepted, cid: grid}, signals), signals)
-        else:  # magnitude x shape on one grid, one batched evaluation (rows: shape-major)
+        prof = np.asarray(c.profile, float) if c.profile else None
+        if sgrid is not None:  # magnitude x shape on one grid, one batched evaluation (rows: shape-major)
             sc, parts = self.scores_shaped(cid, accepted, grid, sgrid, signals)
+        elif prof is not None:  # magnitude x profiled values, one batched evaluation (rows: profile-major)
+            sc, parts = self.block_scores(self.evaluate({**accepted, cid: np.tile(grid, len(prof))}, signals,
+                                                        {cid: np.repeat(prof, m)}), signals)
+        else:
+            sc, parts = self.block_scores(self.evaluate({**accepted, cid: grid}, signals), signals)
         sc0, parts0 = self.block_scores(self.evaluate(dict(accepted), signals), signals)
         if sc is None:
             return {"id": cid, "gain": -np.inf, "value": 0.0, "uncertainty": None, "signals": []}
@@ -193,13 +205,19 @@ class Search:
             for key in parts:
                 gain_parts[key] += parts0[key][0, k] - parts[key][b, k]
         shape = None
-        if sgrid is None:
+        if sgrid is None and prof is None:
             value = _refine(grid, sc.sum(axis=1))
+        elif prof is not None:  # the best profiled value, the magnitude refined at it
+            j_all = sc.sum(axis=1)
+            p_best = int(np.argmin(j_all)) // m
+            shape = float(prof[p_best])
+            value = _refine(grid, j_all[p_best * m:(p_best + 1) * m])
         else:  # the shape refined by a parabola in its logarithm, then the magnitude at that shape
             prof = sc.sum(axis=1).reshape(len(sgrid), m).min(axis=1)
             shape = float(np.exp(_refine(np.log(sgrid), prof)))
             sc_s, _ = self.block_scores(self.evaluate({**accepted, cid: grid, c.shape[0]: shape}, signals), signals)
             value = _refine(grid, sc_s.sum(axis=1))
+        if shape is not None:
             gain -= SHAPE_PENALTY * self.s.margin  # the second parameter pays for itself
             for key in gain_parts:  # (spread over the parts by their share)
                 gain_parts[key] -= SHAPE_PENALTY * self.s.margin / len(gain_parts)
@@ -217,8 +235,11 @@ class Search:
                    or abs(value - c.bounds[1]) < 1e-3 * (c.bounds[1] - c.bounds[0]))}
         if shape is not None:
             out["shape"] = shape
-            out["shape_at_bound"] = bool(min(abs(np.log(shape / c.shape[1])), abs(np.log(shape / c.shape[2])))
-                                         < 1e-3 * np.log(c.shape[2] / c.shape[1]))
+            # a time constant at either end of its grid; a profiled exponent at its upper end (the lower
+            # end is next to the one-parameter candidate's shape)
+            out["shape_at_bound"] = (bool(shape == prof[-1]) if prof is not None else bool(
+                min(abs(np.log(shape / c.shape[1])), abs(np.log(shape / c.shape[2])))
+                < 1e-3 * np.log(c.shape[2] / c.shape[1])))
         return out
 
 
@@ -264,7 +285,10 @@ def refit_jointly(search: Search, accepted: dict, passes: int) -> None:
             accepted[eid] = new
             if "shape" in fit:
                 old = search.shape.get(eid, fit["shape"])
-                moved = max(moved, abs(np.log(fit["shape"] / old)) / np.log(c.shape[2] / c.shape[1]))
+                if c.shape:  # a time constant: moves relative to its log-spaced range
+                    moved = max(moved, abs(np.log(fit["shape"] / old)) / np.log(c.shape[2] / c.shape[1]))
+                else:  # a profiled value: moves relative to the profile's range
+                    moved = max(moved, abs(fit["shape"] - old) / (max(c.profile) - min(c.profile)))
                 search.shape[eid] = fit["shape"]
         if moved < 1e-4:
             return

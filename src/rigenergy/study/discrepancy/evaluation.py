@@ -48,6 +48,12 @@ MAGNITUDES = {
     "current_sensor_offset": 3.0,
     # --- battery / sensor side, issue 13 (helper cbatt)
     "voltage_sensor_gain": 0.012,
+    # --- drive side, issue 13 cause 6 (helper cdrive). lockup_slip is variant-only (the own rig's
+    # dynamic kernel has no slipping lockup clutch) and so is gearbox_idle_loss_power's evaluation:
+    # the own rig's idle loss has k = 1 or 2 only, the closed-clutch twins of gearbox_idle_loss and
+    # of the pump's viscous_friction (seed 7, k = 2: viscous_friction 0.0245 named, gains 3.223 vs
+    # 3.173 after the exponent's penalty): sources.VARIANT_SINGLES
+    "grade_bias": 1.0,
 }
 PAIRS = [("capacity_fade", "auxiliary_load"), ("resistance_growth", "coulomb_friction"),
          ("rc_polarisation", "current_sensor_offset"), ("resistance_low_soc", "grade_error"),

@@ -31,19 +31,29 @@ VARIANT_SINGLES = [
     ("grade_error", {"grade_error": 0.1}, {}),
     # --- battery / sensor side, issue 13 (helper cbatt): the voltage-sensor gain is in the vocabulary now
     ("voltage_sensor_gain", {"voltage_sensor_gain": 0.012}, {"voltage_gain": 0.012}),
+    # --- drive side, issue 13 cause 6 (helper cdrive): an additive grade-sensor bias; a churning
+    # gearbox loss P0 = m w_ref (w / w_ref)^1.5 (k = 1.5: neither a friction torque, k = 1, nor a
+    # torque proportional to speed, k = 2, which with the clutch closed is the pump shaft's
+    # viscous_friction: docs/discrepancy.md); an engaged lockup clutch slipping 3 %
+    ("grade_bias", {"grade_bias": 1.0}, {"grade_bias_pct": 1.0}),
+    ("gearbox_idle_loss_power_k1.5", {"gearbox_idle_loss_power": 5.0}, {"idle_loss_power": (5.0, 1.5)}),
+    ("lockup_slip", {"lockup_slip": 0.03}, {}),
 ]
 VARIANT_PAIRS = [("capacity_fade+auxiliary_load", {"capacity_fade": 0.12, "auxiliary_load": 1500.0}, {}),
                  ("resistance_growth+coulomb_friction", {"resistance_growth": 0.3, "coulomb_friction": 4.0}, {})]
 #: Outside the vocabulary: the right answer is ``unexplained_residual`` (names the signal and region).
 #: ``butler_volmer``: a charge-transfer overpotential eta = (2RT/F) asinh(i_cell / (2 i0)) with i0 = 60 A per
-#: cell (about half the cell's table resistance at low current, 12 V at 400 A): no candidate has its shape.
-VARIANT_OUT = [("grade_bias", {"grade_bias_pct": 1.0}),
-               # --- battery side, issue 13 (helper cbatt)
-               ("butler_volmer", {"bv_exchange_A": 60.0})]
+#: cell (about half the cell's table resistance at low current, 12 V at 400 A): no candidate has its shape;
+#: ``brake_drag_above_9kmh``: a brake that drags only above 9 km/h (about 12 N m at the motor): no candidate
+#: has a step in speed.
+VARIANT_OUT = [  # --- battery side, issue 13 (helper cbatt)
+               ("butler_volmer", {"bv_exchange_A": 60.0}),
+               # --- drive side (cdrive)
+               ("brake_drag_above_9kmh", {"brake_drag_N": 1000.0, "brake_drag_above_kmh": 9.0})]
 #: Effects the variant rig applies through the plant or the logger (the rest of ``effects`` are
 #: translated by :func:`_truth`).
 _PLANT = ("capacity_fade", "resistance_growth", "rc_polarisation", "auxiliary_load", "current_sensor_offset",
-          "coulomb_friction", "viscous_friction", "grade_error")
+          "coulomb_friction", "viscous_friction", "grade_error", "lockup_slip")
 
 
 def variant_cases(seeds=(1, 2), free_seeds=(101, 102, 103, 104), bench: bool = True) -> list[dict]:
@@ -65,6 +75,9 @@ def variant_cases(seeds=(1, 2), free_seeds=(101, 102, 103, 104), bench: bool = T
         for s in seeds:
             out.append({"name": f"variant_outside_{name}_{s}", "kind": "left_out", "effects": {name: 1.0},
                         "seed": s, "left_out": [], "outside": True, "rig": "variant", "variant": extra})
+    for s in seeds:  # (cdrive) effect-free with a cold drive at -8 degC: the BMS's charge derating binds
+        out.append({"name": f"variant_free_cold_derating_{s}", "kind": "effect_free", "effects": {}, "seed": 300 + s,
+                    "left_out": [], "rig": "variant", "variant": {}, "logs": ["va-deep", "va-frozen"]})
     if bench:
         for s in seeds:
             out.append({"name": f"variant_bench_capacity_fade_{s}", "kind": "single", "effects": {"capacity_fade": 0.12},
