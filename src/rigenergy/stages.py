@@ -77,6 +77,9 @@ STAGES: tuple[Stage, ...] = (
           "the shift's figures (results/shift/*.png)", target="shift_all", docs="docs/shift.md"),
     Stage("simulate", "simulate", "rigenergy.simulation.run:simulate_stages",
           "every run of the config's simulate list, in one job (results/simulate/)", docs="docs/outputs.md"),
+    Stage("simulate-patched", "simulate_patched", "rigenergy.simulation.run:simulate_stages",
+          "the runs of the logged vehicles with the discrepancy model patch (only with discrepancy.apply_patch: "
+          "true), in one job (results/simulate/)", docs="docs/discrepancy.md"),
     Stage("energy-breakdown", "energy_breakdown", "rigenergy.simulation.figures:write_energy_breakdown",
           "the duty cycle's energy-breakdown figure"),
     Stage("scale-to-boomer", "scale_to_boomer", "rigenergy.study.design.scaling:scale_to_boomer_files",
