@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import argparse
 import sys
-from importlib import metadata
 
 from rigenergy import _alloc
 from rigenergy.errors import RigenergyError, error_line
@@ -129,12 +128,27 @@ def _cmd_shift(args) -> int:
 
 # ----------------------------------------------------------------------------- version, output format
 
+class _VersionAction(argparse.Action):
+    """``--version``: the installed distribution's version, looked up only when asked for
+    (importlib.metadata costs about 60 ms, which every other command would pay at start)."""
+
+    def __init__(self, option_strings, dest=argparse.SUPPRESS, default=argparse.SUPPRESS, help=None):
+        super().__init__(option_strings, dest=dest, default=default, nargs=0,
+                         help=help or "show the installed version and exit")
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        from importlib import metadata
+
+        try:
+            version = metadata.version("rigenergy")
+        except metadata.PackageNotFoundError:  # pragma: no cover - running from a source tree without install
+            version = "unknown (not installed)"
+        sys.stdout.write(f"rigenergy {version}\n")  # where argparse's own version action prints it
+        parser.exit()
+
+
 def _add_version(p: argparse.ArgumentParser) -> None:
-    try:
-        version = metadata.version("rigenergy")
-    except metadata.PackageNotFoundError:  # pragma: no cover - running from a source tree without install
-        version = "unknown (not installed)"
-    p.add_argument("--version", action="version", version=f"rigenergy {version}")
+    p.add_argument("--version", action=_VersionAction)
 
 
 def _add_format(p: argparse.ArgumentParser) -> None:
@@ -205,27 +219,16 @@ def _cmd_tables(args) -> int:
     return 0
 
 
-def _add_stage_commands(sub) -> None:
-    """``rigenergy run STAGE`` (one sub-command per workflow stage) and ``rigenergy tables``."""
-    from rigenergy.stages import STAGES
-
+def _add_stage_commands(sub, stages: bool = True) -> None:
+    """``rigenergy run STAGE`` (one sub-command per workflow stage; with ``stages`` False only the
+    ``run`` entry itself, for a command line that is not ``run``) and ``rigenergy tables``."""
     r = sub.add_parser("run", help="run one workflow stage (and what it needs) through Snakemake",
                        description="Bring one stage's outputs up to date: snakemake --cores N --until RULE, which "
                                    "runs the rule's script (it calls the stage's library function with the inputs "
                                    "and settings the workflow computes from config/config.yaml) and, first, any "
                                    "upstream stage whose outputs are missing or stale.")
-    stages = r.add_subparsers(dest="stage", required=True, metavar="STAGE")
-    for st in STAGES:
-        q = stages.add_parser(st.name, help=st.summary,
-                              description=f"{st.summary}. Rule {st.rule}; its script calls {st.function}"
-                                          + (f"; see {st.docs}." if st.docs else "."))
-        q.add_argument("--cores", type=int, default=2, help="cores for Snakemake (default 2)")
-        q.add_argument("--force", action="store_true", help="rerun this stage's jobs even if up to date")
-        q.add_argument("--dry-run", action="store_true", help="only list the jobs that would run")
-        q.add_argument("--directory", default=".", help="the repository (where the Snakefile is; default .)")
-        q.add_argument("snakemake_args", nargs="*", metavar="-- SNAKEMAKE_ARG",
-                       help="further Snakemake arguments after --, e.g. -- --quiet reason")
-        q.set_defaults(func=_cmd_run)
+    if stages:
+        _add_stages(r)
     t = sub.add_parser("tables", help="write every table of the report as CSV (optionally one .xlsx)",
                        description="Write OUT/<name>.csv for every table of the report from the results in RESULTS "
                                    "(raw values, units in the headers; docs/report.md); with --xlsx also "
@@ -237,7 +240,28 @@ def _add_stage_commands(sub) -> None:
     t.set_defaults(func=_cmd_tables)
 
 
-def build_parser() -> argparse.ArgumentParser:
+def _add_stages(r) -> None:
+    """One sub-command of ``rigenergy run`` per workflow stage (rigenergy.stages)."""
+    from rigenergy.stages import STAGES
+
+    stages = r.add_subparsers(dest="stage", required=True, metavar="STAGE")
+    for st in STAGES:
+        summary = st.summary.replace("%", "%%")  # argparse expands %-formats in help texts
+        q = stages.add_parser(st.name, help=summary,
+                              description=f"{summary}. Rule {st.rule}; its script calls {st.function}"
+                                          + (f"; see {st.docs}." if st.docs else "."))
+        q.add_argument("--cores", type=int, default=2, help="cores for Snakemake (default 2)")
+        q.add_argument("--force", action="store_true", help="rerun this stage's jobs even if up to date")
+        q.add_argument("--dry-run", action="store_true", help="only list the jobs that would run")
+        q.add_argument("--directory", default=".", help="the repository (where the Snakefile is; default .)")
+        q.add_argument("snakemake_args", nargs="*", metavar="-- SNAKEMAKE_ARG",
+                       help="further Snakemake arguments after --, e.g. -- --quiet reason")
+        q.set_defaults(func=_cmd_run)
+
+
+def build_parser(stage_commands: bool = True) -> argparse.ArgumentParser:
+    """The command line; ``stage_commands`` False leaves out the sub-commands of ``run`` (the stage
+    registry), which only ``rigenergy run ...`` needs."""
     p = argparse.ArgumentParser(prog="rigenergy", description="Energy study of battery-electric drill rigs.")
     _add_version(p)
     sub = p.add_subparsers(dest="command", required=True)
@@ -340,12 +364,13 @@ def build_parser() -> argparse.ArgumentParser:
     m.add_argument("--scenarios", default="config/rig/scenarios.yaml", help="scenarios file")
     m.add_argument("--vehicles", default="config/vehicles", help="directory of vehicle files")
     m.set_defaults(func=_cmd_make_logs)
-    _add_stage_commands(sub)
+    _add_stage_commands(sub, stage_commands)
     return p
 
 
 def main(argv=None) -> int:
-    args = build_parser().parse_args(argv)
+    argv = sys.argv[1:] if argv is None else list(argv)
+    args = build_parser(stage_commands=argv[:1] == ["run"]).parse_args(argv)
     _alloc.tune()  # the command line asks for the allocator tuning; importing rigenergy never does
     try:
         return args.func(args)

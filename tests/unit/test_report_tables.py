@@ -172,6 +172,10 @@ def test_cli_version_and_run_help_for_every_stage(capsys):
     with pytest.raises(SystemExit) as e:
         cli.build_parser().parse_args(["--version"])
     assert e.value.code == 0 and capsys.readouterr().out.startswith("rigenergy ")
+    with pytest.raises(SystemExit) as e:  # the list of every stage (help texts with '%' in them)
+        cli.main(["run", "--help"])
+    listed = capsys.readouterr().out
+    assert e.value.code == 0 and all(s.name in listed for s in STAGES)
     for s in STAGES:
         with pytest.raises(SystemExit) as e:
             cli.build_parser().parse_args(["run", s.name, "--help"])
