@@ -28,6 +28,8 @@ def discrepancy_targets():
 
 rule discrepancy:
     """Find where model and logs disagree, name the missing effects, write the model patch."""
+    # the critical path of the study (ingest -> estimation -> discrepancy): scheduled first
+    priority: 20
     input:
         tables=expand("results/logs/{log}.parquet", log=INGEST_IDS),
         vehicles=sorted({str(e.vehicle_path) for e in INGEST_LOGS}),
@@ -46,7 +48,7 @@ rule discrepancy:
         vehicle_of={e.id: str(e.vehicle_path) for e in INGEST_LOGS},
         source_of={e.id: getattr(e, "source", None) for e in INGEST_LOGS},
         settings=DSC_SETTINGS,
-    threads: 2
+    threads: 1  # one process (its script starts no workers); on the critical path, so it may not wait for two cores
     log:
         "results/logs/discrepancy.log",
     benchmark:
@@ -60,6 +62,8 @@ rule discrepancy_calibration:
     thresholds and the gap floors of the discrepancy stage (docs/discrepancy.md). The committed record
     data/calibration/discrepancy_calibration.json is used while the fingerprint of these inputs
     matches it; otherwise the job computes the calibration and logs how to refresh the record."""
+    # on the critical path (rule discrepancy needs it), and instant while the committed record is fresh
+    priority: 20
     input:
         scenarios=CAL_SCENARIOS,
         vehicles=list(CAL_VEHICLES),

@@ -74,6 +74,8 @@ if INGEST_IDS:
     rule ingest:
         """Every log of the manifest: the cleaned table on a uniform grid, its quality record
         and its data-quality figure (nothing is written if any log is bad)."""
+        # the critical path of the study (ingest -> estimation -> discrepancy): scheduled first
+        priority: 30
         input:
             manifest=str(manifest_path(INGEST["raw_dir"])),
             logs=[str(e.file) for e in INGEST_LOGS],

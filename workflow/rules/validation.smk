@@ -71,6 +71,8 @@ if BATTERY_LOGS:
 
 rule estimate_transmission:
     """Transmission inertia, coulomb and viscous friction by GA, SLSQP and GA+SLSQP (Table 4.1)."""
+    # the critical path of the study (ingest -> estimation -> discrepancy): scheduled first
+    priority: 20
     input:
         fit=expand("results/logs/{log}.parquet", log=FIT_LOGS),
         validate=expand("results/logs/{log}.parquet", log=VALIDATE_LOGS),
@@ -89,7 +91,10 @@ rule estimate_transmission:
         fit_logs=FIT_LOGS,
         validate_logs=VALIDATE_LOGS,
         settings=ESTIMATION_SETTINGS,
-    threads: 2
+    # one core: the GA's kernel may use a second thread, but reserving both made the job wait for
+    # the long single-core jobs that start before it (shift sizing, DDP) and put it late on the
+    # study's critical path
+    threads: 1
     log:
         "results/logs/estimate_transmission.log",
     benchmark:
