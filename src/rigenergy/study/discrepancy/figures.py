@@ -122,7 +122,7 @@ def evaluation_figure(evaluation: dict):
     ax.set_yticks(range(len(rows)), rows, fontsize=7)
     ax.set_xlabel("first named effect")
     ax.set_ylabel("true hidden effect (none: effect-free logs)")
-    ax.set_title("Single effects and effect-free logs [cases]", fontsize=9)
+    ax.set_title("Project's rig: single effects and effect-free logs [cases]", fontsize=9)
     t = evaluation["targets"]
     rigs = {r: sc["targets"] for r, sc in evaluation.get("rigs", {}).items() if r != "pybamm"} or {"own": t}
     crit = [(label, key, target) for key, label, _, target in CRITERIA]
@@ -140,11 +140,11 @@ def evaluation_figure(evaluation: dict):
         bx.barh(yy, shown, height=0.9 * h, color=f"C{ri}", label=rig, alpha=0.9)
         for yv, v, c in zip(yy, vals, crit):
             if v is not None:
-                bx.text(min(v, 100) + 1, yv, f"{v:.0f}" + ("" if v >= c[2] else " (missed)"), ha="left",
-                        va="center", fontsize=6)
+                bx.text(max(min(v, 100), c[2]) + 2, yv, f"{v:.0f}" + ("" if v >= c[2] else " (missed)"),
+                        ha="left", va="center", fontsize=6)  # right of the bar and of the target tick
     bx.scatter([c[2] for c in crit], y, marker="|", s=300, color="k", zorder=3)
     bx.set_yticks(y, [c[0] for c in crit], fontsize=7)
-    bx.set_xlim(0, 125)
+    bx.set_xlim(0, 140)  # room for the labels right of the bars
     bx.set_xlabel("cases meeting it [%]")
     bx.legend(fontsize=6, loc="upper left", bbox_to_anchor=(1.0, 1.0), title="rig", title_fontsize=6)
     n = t.get("counts") or next(iter(rigs.values())).get("counts", {})
