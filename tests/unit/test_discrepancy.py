@@ -369,7 +369,7 @@ def test_bms_limits_are_checked(tmp_path):
 def test_grade_bias_and_scale_differ_on_flat_and_steep_ground():
     """The torque signal's two grade-sensor candidates (synthetic 2-sample logs through the QSS): a
     scale moves the torque only where the grade is not zero, a bias by the same force on every grade."""
-    from rigenergy.study.discrepancy.signals import _true_grade
+    from rigenergy.study.discrepancy.drive_signals import true_grade as _true_grade
 
     class _L:
         grade = np.array([0.0, 0.14, -0.14])

@@ -14,6 +14,16 @@ import yaml
 from rigenergy.errors import ConfigError
 
 
+#: PyYAML's libyaml (C) safe loader where PyYAML has it: the same objects as ``yaml.safe_load``
+#: (checked on every YAML file of the repository), about 5x faster; errors carry the same line
+LOADER = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
+
+
+def load_yaml_text(text: str) -> Any:
+    """``yaml.safe_load`` of ``text`` with :data:`LOADER`."""
+    return yaml.load(text, Loader=LOADER)
+
+
 def read_yaml(path: str | Path) -> Any:
     """Parse a YAML file; a missing or malformed file raises :class:`ConfigError`."""
     path = Path(path)
@@ -21,7 +31,7 @@ def read_yaml(path: str | Path) -> Any:
         raise ConfigError(path, "file not found")
     try:
         with path.open("r", encoding="utf-8-sig") as fh:
-            data = yaml.safe_load(fh)
+            data = yaml.load(fh, Loader=LOADER)
     except UnicodeDecodeError as exc:
         raise ConfigError(path, f"not UTF-8 text (byte 0x{exc.object[exc.start]:02x} at offset {exc.start}); "
                                 "save the file as UTF-8") from None
@@ -34,9 +44,7 @@ def read_yaml(path: str | Path) -> Any:
     return data
 
 
-# the packaged schemas are trusted, valid files: parsed with libyaml where PyYAML has it (the same
-# objects as safe_load, about 5x faster), once per process
-_SCHEMA_LOADER = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
+# the packaged schemas: parsed once per process
 _SCHEMAS: dict = {}
 
 
@@ -46,7 +54,7 @@ def load_schema(name: str) -> dict:
     change it)."""
     if name not in _SCHEMAS:
         path = resources.files("rigenergy.io").joinpath("schemas", f"{name}.schema.yaml")
-        schema = yaml.load(path.read_text("utf-8"), Loader=_SCHEMA_LOADER)
+        schema = yaml.load(path.read_text("utf-8"), Loader=LOADER)
         schema["$id"] = Path(str(path)).resolve().as_uri()
         _SCHEMAS[name] = schema
     return copy.deepcopy(_SCHEMAS[name])
@@ -79,7 +87,7 @@ def _retrieve(uri: str):
     if parsed.scheme != "file":
         raise ConfigError(uri, "only schema files can be referenced")
     with open(url2pathname(parsed.path), encoding="utf-8") as fh:
-        return Resource.from_contents(yaml.safe_load(fh))
+        return Resource.from_contents(yaml.load(fh, Loader=LOADER))
 
 
 def read_schema(path: str | Path) -> dict:

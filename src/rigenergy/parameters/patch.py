@@ -13,8 +13,8 @@ import dataclasses
 from pathlib import Path
 
 import numpy as np
-import yaml
 
+from rigenergy.io.config import load_yaml_text
 from rigenergy.parameters.effects import EFFECTS
 from rigenergy.parameters.vehicle import Vehicle, get_value, with_values
 
@@ -53,7 +53,7 @@ def patch_overrides(vehicle: Vehicle, effects: dict[str, float]) -> dict:
 
 def read_patch_effects(patch_path: str | Path) -> dict[str, float]:
     """The plant effects of a model patch file: effect id -> magnitude."""
-    data = yaml.safe_load(Path(patch_path).read_text(encoding="utf-8")) or {}
+    data = load_yaml_text(Path(patch_path).read_text(encoding="utf-8")) or {}
     return {k: float(v["magnitude"]) for k, v in (data.get("effects") or {}).items()
             if EFFECTS[k].kind == "plant"}
 
