@@ -213,8 +213,9 @@ def estimation_section(transmission_file, timings_file=None, coverage_file=None)
     pairs = [" and ".join(PARAMETER_SYMBOLS.get(k, k) for k in m.get("pair", ())) for m in r["maps"]]
     # "local minima" only where the basin test (restarts from the grid minima) finds them
     tested = [claims.minima_claim(m.get("basins"), m.get("local_minima")) for m in r["maps"]]
-    basins = "Around the estimate, over " + "; over ".join(
-        f"{pair}: {c['sentence']}" for pair, c in zip(pairs, tested))
+    # one sentence (or two) per parameter pair: each claim ends with its own full stop
+    basins = " ".join(f"{'Around the estimate, over' if i == 0 else 'Over'} {pair}: {c['sentence']}"
+                      for i, (pair, c) in enumerate(zip(pairs, tested)))
     if all(c["tested"] for c in tested) and not any(other):
         basins += (" So the local optimum the thesis' NLPQL found from one start (Table 4.1) is not a property "
                    "of this formulation: restricted to the open-clutch intervals the problem is identifiable.")
