@@ -229,9 +229,11 @@ def test_discrepancy_evaluation_table_has_a_column_pair_per_rig(tmp_path):
            "counts": {"single": 26, "pair": 12, "effect_free": 8, "left_out": 8}}
     variant = {**own, "single_named_right_pct": 88.9, "counts": {"single": 18, "pair": 4, "effect_free": 6,
                                                                 "left_out": 4}}
-    ev = {"targets": own, "rigs": {"own": {"targets": own}, "variant": {"targets": variant},
+    # (the rigs in the order a JSON file with sorted keys has them: the table puts them own, variant, PyBaMM)
+    ev = {"targets": own, "rigs": {"own": {"targets": own},
                                    "pybamm": {"targets": {"no_wrong_confident_name_pct": 50.0,
-                                                          "counts": {"pybamm": 2}}}}}
+                                                          "counts": {"pybamm": 2}}},
+                                   "variant": {"targets": variant}}}
     path = tmp_path / "evaluation.json"
     path.write_text(json.dumps(ev))
     t = _evaluation_table(path)
@@ -239,7 +241,7 @@ def test_discrepancy_evaluation_table_has_a_column_pair_per_rig(tmp_path):
     assert labels[:2] == ["Criterion", "Target"] and len(labels) == 2 + 2 * 3
     rows = {r[0]: r for r in t["rows"]}
     single = rows["single effect: right name first"]
-    assert single[1] == "≥ 95 %" and single[2:6] == [1.0, 26, 0.889, 18] and single[6:] == [None, None]
+    assert single[1] == f"≥{NBSP}95{NBSP}%" and single[2:6] == [1.0, 26, 0.889, 18] and single[6:] == [None, None]
     assert rows["pair: both effects named"][2:6] == [1.0, 12, 1.0, 4]
     assert rows["outside the vocabulary: unexplained_residual"][2] == 0.75
     pyb = rows["PyBaMM cells: no wrong confident name"]
@@ -252,8 +254,8 @@ def test_discrepancy_evaluation_table_has_a_column_pair_per_rig(tmp_path):
 
     path.write_text(json.dumps(ev))
     said = _evaluation_sentence(path)
-    assert "project's rig: 6 of 7 criteria met; missed: outside the vocabulary" in said
-    assert "variant rig: 5 of 7 criteria met; missed: single effect: right name first 88.9" in said
+    assert "Project's rig: 6 of 7 criteria met; missed: outside the vocabulary" in said
+    assert "Variant rig: 5 of 7 criteria met; missed: single effect: right name first 88.9" in said
     assert "(target 95 %)" in said and "PyBaMM cells: 0 of 1 criteria met" in said
 
 

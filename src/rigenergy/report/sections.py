@@ -15,7 +15,7 @@ import json
 from pathlib import Path
 
 from rigenergy.report import claims
-from rigenergy.report.numbers import num, plus_minus
+from rigenergy.report.numbers import NBSP, num, plus_minus
 from rigenergy.report.tables import Column as C
 from rigenergy.report.tables import table
 
@@ -292,6 +292,13 @@ def stage_sections(quality=(), battery=(), transmission=None, timings=None, torq
 
 # ----------------------------------------------------------------------------- discrepancy
 
+def _by_rig(ev: dict) -> dict:
+    """The evaluation's scores per source of logs in the order of :data:`RIG_LABELS` (an older file
+    without ``rigs``: the own rig's top-level scores)."""
+    rigs = ev.get("rigs") or {"own": ev}
+    return {r: rigs[r] for r in sorted(rigs, key=lambda r: list(RIG_LABELS).index(r) if r in RIG_LABELS else 99)}
+
+
 def _evaluation_table(evaluation_file) -> dict | None:
     """The acceptance criteria per source of logs (evaluation.json ``rigs``; an older file without it:
     the own rig's ``targets``): the share of cases meeting each criterion and their number; a rig
@@ -299,14 +306,14 @@ def _evaluation_table(evaluation_file) -> dict | None:
     ev = maybe(evaluation_file) if evaluation_file else None
     if not ev:
         return None
-    rigs = {r: sc["targets"] for r, sc in (ev.get("rigs") or {"own": ev}).items()}
+    rigs = {r: sc["targets"] for r, sc in _by_rig(ev).items()}
     crit = [(key, label, kinds, target, [r for r in rigs if r != "pybamm"]) for key, label, kinds, target in CRITERIA]
     if "pybamm" in rigs:
         key, label, target = PYBAMM_CRITERION
         crit.append((key, label, tuple(rigs["pybamm"].get("counts") or ()), target, ["pybamm"]))
     rows = []
     for key, label, kinds, target, applies in crit:
-        row = [label, "all" if target == 100 else f"≥ {target} %"]
+        row = [label, "all" if target == 100 else f"≥{NBSP}{target}{NBSP}%"]
         for r, t in rigs.items():
             n = sum((t.get("counts") or {}).get(k, 0) for k in kinds) if r in applies else 0
             share = t.get(key) / 100.0 if r in applies and t.get(key) is not None else None
@@ -329,15 +336,16 @@ def _evaluation_sentence(evaluation_file) -> str | None:
     if not ev:
         return None
     parts = []
-    for r, sc in (ev.get("rigs") or {"own": ev}).items():
+    for r, sc in _by_rig(ev).items():
         t = sc["targets"]
         crit = [(k, lab, tg) for k, lab, _, tg in CRITERIA] if r != "pybamm" else [PYBAMM_CRITERION]
         scored = [(lab, t[k], tg) for k, lab, tg in crit if t.get(k) is not None]
         missed = [f"{lab} {num(v / 100.0, 'share')} (target {tg} %)" for lab, v, tg in scored if v < tg]
         met = len(scored) - len(missed)
-        parts.append(f"{RIG_LABELS.get(r, r)}: {met} of {len(scored)} criteria met"
+        label = RIG_LABELS.get(r, r)
+        parts.append(f"{label[0].upper()}{label[1:]}: {met} of {len(scored)} criteria met"
                      + (f"; missed: {'; '.join(missed)}" if missed else ""))
-    return "Evaluation on logs with known hidden effects — " + ". ".join(parts) + "."
+    return "Evaluation on logs with known hidden effects. " + ". ".join(parts) + "."
 
 
 def _rejected_paragraph(f) -> str | None:
