@@ -288,7 +288,7 @@ def test_ties_between_candidates_break_the_same_way_on_every_run():
     assert min(run_a[:2], key=gain_rank)["id"] == min(run_b[:2], key=gain_rank)["id"] == "capacity_fade"
 
 
-# --- battery / sensor side, issue 13 (helper cbatt)
+# --- battery / sensor side
 
 def test_rc_voltage_with_a_time_constant_per_row():
     """One RC pair per row, each with its own time constant: the first-order recursion written out."""
@@ -330,7 +330,7 @@ def test_twin_rule_names_the_rival_whose_own_signals_carry_evidence():
         assert (best.get("twin_of") == "auxiliary_load") == (named == "current_sensor_offset")
 
 
-# --- drive side, issue 13 cause 6 (helper cdrive) ---------------------------------------------
+# --- drive side ---------------------------------------------
 
 def test_bms_limits_derate_the_charge_current_in_the_cold(tmp_path):
     """battery.bms_limits of the test vehicle (factors written here from the file's table): 1C

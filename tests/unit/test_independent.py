@@ -102,7 +102,7 @@ def test_coverage_evaluation_writes_its_documented_keys(tmp_path):
     assert abs(case["estimate"]["inertia_kgm2"] / case["truth"]["inertia_kgm2"] - 1) < 0.10
 
 
-# --- battery / sensor side, issue 13 (helper cbatt)
+# --- battery / sensor side
 
 @pytest.mark.parametrize("truth, expected", [  # about 5 s each
     # an RC pair of 35 s (the model's default is 60 s): named with its fitted time constant
@@ -126,7 +126,7 @@ def test_variant_battery_and_sensor_effects(tmp_path, truth, expected):
         assert abs(named[eid]["value"] - m) < 0.2 * abs(m)
     if "rc_polarisation" in named:  # the fitted time constant, not the model's 60 s
         assert 35.0 * 0.7 < named["rc_polarisation"]["tau_s"] < 35.0 * 1.3
-# --- drive side, issue 13 cause 6 (helper cdrive) ---------------------------------------------
+# --- drive side ---------------------------------------------
 
 def test_variant_lockup_slip_and_cold_charge_derating():
     """The variant's own physics (synthetic): an engaged lockup that slips 3 % turns the motor 3 %

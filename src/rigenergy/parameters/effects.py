@@ -77,11 +77,11 @@ EFFECTS: dict[str, Effect] = {e.id: e for e in [
     Effect("auxiliary_load", "plant", "W", "an unmodelled constant auxiliary consumer", _add("aux_power_W")),
     Effect("grade_error", "sensor", "fraction", "the logged (surveyed) grade is off by a factor: logged = true (1 + m)"),
     Effect("current_sensor_offset", "sensor", "A", "the logged pack current reads m too high (the BMS counts it too)"),
-    # --- battery / sensor side, issue 13 (helper cbatt)
+    # --- battery / sensor side
     Effect("voltage_sensor_gain", "sensor", "fraction",
            "the logged pack voltage is off by a factor: logged = true (1 + m) (the current model's "
            "power / voltage uses the logged voltage too)"),
-    # --- drive side, issue 13 cause 6 (helper cdrive) ---
+    # --- drive side ---
     Effect("grade_bias", "sensor", "%-points",
            "the logged (surveyed) grade reads m %-points too high: logged = true + m (beside the scale grade_error)"),
     Effect("gearbox_idle_loss_power", "plant", f"N*m at {IDLE_LOSS_REFERENCE_RADPS:g} rad/s",

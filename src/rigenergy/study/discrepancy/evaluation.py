@@ -46,9 +46,9 @@ MAGNITUDES = {
     "resistance_temperature": 0.03, "ocv_hysteresis": 0.01, "coulomb_friction": 4.0, "viscous_friction": 0.03,
     "gearbox_idle_loss": 4.0, "torque_converter_slip": 0.15, "auxiliary_load": 1500.0, "grade_error": 0.1,
     "current_sensor_offset": 3.0,
-    # --- battery / sensor side, issue 13 (helper cbatt)
+    # --- battery / sensor side
     "voltage_sensor_gain": 0.012,
-    # --- drive side, issue 13 cause 6 (helper cdrive). lockup_slip is variant-only (the own rig's
+    # --- drive side. lockup_slip is variant-only (the own rig's
     # dynamic kernel has no slipping lockup clutch) and so is gearbox_idle_loss_power's evaluation:
     # the own rig's idle loss has k = 1 or 2 only, the closed-clutch twins of gearbox_idle_loss and
     # of the pump's viscous_friction (seed 7, k = 2: viscous_friction 0.0245 named, gains 3.223 vs

@@ -60,9 +60,9 @@ CANDIDATES: dict[str, Candidate] = {c.id: c for c in [
     Candidate("auxiliary_load", (0.0, 6000.0), ("current",)),
     Candidate("grade_error", (-0.3, 0.3), ("torque",)),
     Candidate("current_sensor_offset", (-10.0, 10.0), ("voltage", "soc", "current")),
-    # --- battery / sensor side, issue 13 (helper cbatt)
+    # --- battery / sensor side
     Candidate("voltage_sensor_gain", (-0.05, 0.05), ("voltage", "current")),
-    # --- drive side, issue 13 cause 6 (helper cdrive) ---
+    # --- drive side ---
     Candidate("grade_bias", (-3.0, 3.0), ("torque",)),
     Candidate("gearbox_idle_loss_power", (0.0, 20.0), ("torque",), profile=IDLE_LOSS_EXPONENTS[1:]),
     Candidate("lockup_slip", (0.0, 0.1), ("lockup_speed",)),

@@ -29,9 +29,9 @@ VARIANT_SINGLES = [
     ("coulomb_friction_pump", {"coulomb_friction": 4.0}, {}),
     ("turbine_friction", {"gearbox_idle_loss": 5.0}, {"turbine_friction_Nm": 5.0}),
     ("grade_error", {"grade_error": 0.1}, {}),
-    # --- battery / sensor side, issue 13 (helper cbatt): the voltage-sensor gain is in the vocabulary now
+    # --- battery / sensor side: the voltage-sensor gain is in the vocabulary now
     ("voltage_sensor_gain", {"voltage_sensor_gain": 0.012}, {"voltage_gain": 0.012}),
-    # --- drive side, issue 13 cause 6 (helper cdrive): an additive grade-sensor bias; a churning
+    # --- drive side: an additive grade-sensor bias; a churning
     # gearbox loss P0 = m w_ref (w / w_ref)^1.5 (k = 1.5: neither a friction torque, k = 1, nor a
     # torque proportional to speed, k = 2, which with the clutch closed is the pump shaft's
     # viscous_friction: docs/discrepancy.md); an engaged lockup clutch slipping 3 %
@@ -46,9 +46,9 @@ VARIANT_PAIRS = [("capacity_fade+auxiliary_load", {"capacity_fade": 0.12, "auxil
 #: cell (about half the cell's table resistance at low current, 12 V at 400 A): no candidate has its shape;
 #: ``brake_drag_above_9kmh``: a brake that drags only above 9 km/h (about 12 N m at the motor): no candidate
 #: has a step in speed.
-VARIANT_OUT = [  # --- battery side, issue 13 (helper cbatt)
+VARIANT_OUT = [  # --- battery side
                ("butler_volmer", {"bv_exchange_A": 60.0}),
-               # --- drive side (cdrive)
+               # --- drive side
                ("brake_drag_above_9kmh", {"brake_drag_N": 1000.0, "brake_drag_above_kmh": 9.0})]
 #: Effects the variant rig applies through the plant or the logger (the rest of ``effects`` are
 #: translated by :func:`_truth`).
@@ -75,7 +75,7 @@ def variant_cases(seeds=(1, 2), free_seeds=(101, 102, 103, 104), bench: bool = T
         for s in seeds:
             out.append({"name": f"variant_outside_{name}_{s}", "kind": "left_out", "effects": {name: 1.0},
                         "seed": s, "left_out": [], "outside": True, "rig": "variant", "variant": extra})
-    for s in seeds:  # (cdrive) effect-free with a cold drive at -8 degC: the BMS's charge derating binds
+    for s in seeds:  # effect-free with a cold drive at -8 degC: the BMS's charge derating binds
         out.append({"name": f"variant_free_cold_derating_{s}", "kind": "effect_free", "effects": {}, "seed": 300 + s,
                     "left_out": [], "rig": "variant", "variant": {}, "logs": ["va-deep", "va-frozen"]})
     if bench:
