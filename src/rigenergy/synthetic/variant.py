@@ -132,6 +132,20 @@ def _gear_out(p_in, w_in, eta, a, b, c=0.0, k=1.0):
 
 
 @numba.njit(cache=True)
+def _net_force(t_in, w_t, v, f_road, f_brake, i_tot, r, i1, eta1, a1, b1, c_pow, k_pow, eta2, a2, b2):
+    """Net force on the vehicle (N) from the torque ``t_in`` at the gearbox input turning at
+    ``w_t``, through both gear stages (their idle losses and efficiencies), less the road load and
+    the brakes; never pulling a standing vehicle backwards."""
+    p1 = _gear_out(t_in * w_t, w_t, eta1, a1, b1, c_pow, k_pow)
+    p2 = _gear_out(p1, w_t / i1, eta2, a2, b2)
+    f_dl = p2 / v if v > 0.05 else t_in * i_tot * eta1 * eta2 / r
+    f_net = f_dl - f_road - f_brake
+    if v <= 0.0 and f_net < 0.0:
+        f_net = 0.0
+    return f_net
+
+
+@numba.njit(cache=True)
 def _mechanics(v_ref, grade, p, phi_tab, psi_tab, xi_tab, t_floor, out):
     """Forward integration; ``out`` rows: speed, pump speed, motor torque, locked. ``t_floor``: the
     lowest (regenerating) motor torque the BMS allows at every step (-inf: no limit beyond the motor)."""
@@ -167,12 +181,7 @@ def _mechanics(v_ref, grade, p, phi_tab, psi_tab, xi_tab, t_floor, out):
         if locked:
             t_shaft = t_m - (tc + nu * w_m if w_m > 0.0 else 0.0) - (tc_turb if w_m > 0.0 else 0.0)
             # the clutch passes the torque at the turbine speed: the slip power t_shaft (w_m - w_t) is lost
-            p1 = _gear_out(t_shaft * w_t, w_t, eta1, a1, b1, c_pow, k_pow)
-            p2 = _gear_out(p1, w_t / i1, eta2, a2, b2)
-            f_dl = p2 / v if v > 0.05 else t_shaft * i_tot * eta1 * eta2 / r
-            f_net = f_dl - f_road - f_brake
-            if v <= 0.0 and f_net < 0.0:
-                f_net = 0.0
+            f_net = _net_force(t_shaft, w_t, v, f_road, f_brake, i_tot, r, i1, eta1, a1, b1, c_pow, k_pow, eta2, a2, b2)
             v = max(v + dt * f_net / m_eq, 0.0)
             w_p = i_tot * v / r
         else:
@@ -180,12 +189,7 @@ def _mechanics(v_ref, grade, p, phi_tab, psi_tab, xi_tab, t_floor, out):
             t_f = tc + nu * w_p if w_p > 0.0 else 0.0
             w_p = max(w_p + dt * (t_m - t_f - t_pump) / j_m, 0.0)
             t_in = t_turb - (tc_turb if w_t > 0.0 else 0.0)
-            p1 = _gear_out(t_in * w_t, w_t, eta1, a1, b1, c_pow, k_pow)
-            p2 = _gear_out(p1, w_t / i1, eta2, a2, b2)
-            f_dl = p2 / v if v > 0.05 else t_in * i_tot * eta1 * eta2 / r
-            f_net = f_dl - f_road - f_brake
-            if v <= 0.0 and f_net < 0.0:
-                f_net = 0.0
+            f_net = _net_force(t_in, w_t, v, f_road, f_brake, i_tot, r, i1, eta1, a1, b1, c_pow, k_pow, eta2, a2, b2)
             v = max(v + dt * f_net / (m + m_wheels), 0.0)
         w_t = i_tot * v / r
         # lockup by turbine speed with a debounce
