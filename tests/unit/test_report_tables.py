@@ -142,6 +142,10 @@ def _rule_scripts() -> dict[str, str]:
             m = re.match(r"^\s*rule (\w+):", line)
             if m:
                 rule = m.group(1)
+            m = re.match(r"^\s*use rule (\w+) as (\w+) with:", line)  # a derived rule runs its parent's script
+            if m and m.group(1) in out:
+                out[m.group(2)] = out[m.group(1)]
+                rule = None
             m = re.search(r'"\.\./scripts/(\w+\.py)"', line)
             if m and rule:
                 out[rule] = m.group(1)

@@ -47,9 +47,8 @@ rule simulate:
 
 if simulate_jobs(True):
 
-    rule simulate_patched:
-        """The runs of config `simulate` of the vehicles the logs came from, with the discrepancy
-        stage's model patch (discrepancy.apply_patch: true): summaries and time series as rule simulate."""
+    # rule simulate with the patch as an input and the patched runs (the same script and settings)
+    use rule simulate as simulate_patched with:
         input:
             patch=PATCH,
             vehicles=sorted({j["vehicle"] for j in simulate_jobs(True)}),
@@ -65,5 +64,3 @@ if simulate_jobs(True):
             "results/logs/simulate_patched.log",
         benchmark:
             "results/benchmarks/simulate_patched.tsv"
-        script:
-            "../scripts/simulate.py"
