@@ -240,7 +240,7 @@ def test_discrepancy_evaluation_table_has_a_column_pair_per_rig(tmp_path):
                                    "variant": {"targets": variant}}}
     path = tmp_path / "evaluation.json"
     path.write_text(json.dumps(ev))
-    t = _evaluation_table(path)
+    t = _evaluation_table(json.loads(path.read_text()))
     labels = [c.label for c in t["columns"]]
     assert labels[:2] == ["Criterion", "Target"] and len(labels) == 2 + 2 * 3
     rows = {r[0]: r for r in t["rows"]}
@@ -252,12 +252,12 @@ def test_discrepancy_evaluation_table_has_a_column_pair_per_rig(tmp_path):
     assert pyb[2:6] == [None, None, None, None] and pyb[6:] == [0.5, 2]
     # an evaluation file from before the per-rig scoring: the own rig only
     path.write_text(json.dumps({"targets": own}))
-    assert len(_evaluation_table(path)["columns"]) == 4
+    assert len(_evaluation_table(json.loads(path.read_text()))["columns"]) == 4
     # the sentence says per rig what is met and names what is missed, with the figure and the target
     from rigenergy.report.sections import _evaluation_sentence
 
     path.write_text(json.dumps(ev))
-    said = _evaluation_sentence(path)
+    said = _evaluation_sentence(json.loads(path.read_text()))
     assert "Project's rig: 6 of 7 criteria met; missed: outside the vocabulary" in said
     assert "Variant rig: 5 of 7 criteria met; missed: single effect: right name first 88.9" in said
     assert "(target 95 %)" in said and "PyBaMM cells: 0 of 1 criteria met" in said

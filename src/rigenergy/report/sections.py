@@ -299,11 +299,10 @@ def _by_rig(ev: dict) -> dict:
     return {r: rigs[r] for r in sorted(rigs, key=lambda r: list(RIG_LABELS).index(r) if r in RIG_LABELS else 99)}
 
 
-def _evaluation_table(evaluation_file) -> dict | None:
+def _evaluation_table(ev: dict | None) -> dict | None:
     """The acceptance criteria per source of logs (evaluation.json ``rigs``; an older file without it:
     the own rig's ``targets``): the share of cases meeting each criterion and their number; a rig
     a criterion does not apply to shows '–' (PyBaMM's cells have their own criterion)."""
-    ev = maybe(evaluation_file) if evaluation_file else None
     if not ev:
         return None
     rigs = {r: sc["targets"] for r, sc in _by_rig(ev).items()}
@@ -330,9 +329,8 @@ def _evaluation_table(evaluation_file) -> dict | None:
                  source="results/discrepancy/evaluation.json")
 
 
-def _evaluation_sentence(evaluation_file) -> str | None:
+def _evaluation_sentence(ev: dict | None) -> str | None:
     """One sentence per source of logs: the criteria it meets and those it misses (with the figure)."""
-    ev = maybe(evaluation_file) if evaluation_file else None
     if not ev:
         return None
     parts = []
@@ -403,10 +401,11 @@ def discrepancy_section(findings_file, truth_note: str = "", evaluation_file=Non
                     source="results/discrepancy/findings.json", collapsed=True)]
     figures = [fig("discrepancy_residuals", "Residuals before and after the named effects"),
                fig("discrepancy_waterfall", "RMS gap per signal after each added effect")]
-    evaluation = _evaluation_table(evaluation_file)
+    ev = maybe(evaluation_file) if evaluation_file else None
+    evaluation = _evaluation_table(ev)
     if evaluation:
         tables.append(evaluation)
-        paras.append(_evaluation_sentence(evaluation_file))
+        paras.append(_evaluation_sentence(ev))
         figures.append(fig("discrepancy_evaluation", "Evaluation: true effect against the first named effect"))
     answer = (f"Discrepancy: {verdict}; the model misses {names}; the gap above the effect-free level shrinks by "
               f"{num(f['gap_shrink_pct'], 'pct')}.")
