@@ -47,12 +47,18 @@ class Search:
         self.shape = {}  # candidate id -> its fitted shape parameter (e.g. the RC pair's time constant)
 
     def with_shapes(self, values: dict) -> dict:
-        """``values`` with the shape parameter of every shaped candidate in it (unless given)."""
+        """``values`` with the second parameter of every candidate in it that has one (unless given):
+        a shaped candidate's as last fitted, else its grid's middle; a profiled one's as last fitted
+        (else none: the signal model's default)."""
         out = dict(values)
         for cid in values:
             c = CANDIDATES.get(cid)
-            if c is not None and c.shape is not None and c.shape[0] not in out:
+            if c is None:
+                continue
+            if c.shape is not None and c.shape[0] not in out:
                 out[c.shape[0]] = self.shape.get(cid, _shape_default(c))
+            elif c.profile and c.profile_key not in out and cid in self.shape:
+                out[c.profile_key] = self.shape[cid]
         return out
 
     def block_scores(self, res_per_log: list[dict], signals) -> tuple[np.ndarray, dict]:
@@ -101,19 +107,11 @@ class Search:
                 out.setdefault(sig, []).append(signal_stats(r[0], self.noise[li][sig])["excess"])
         return out
 
-    def profiled(self, values: dict, shape: dict | None = None) -> dict:
-        """The profiled second parameters (settings.Candidate.profile) of the candidates in ``values``:
-        ``shape`` where given, else as last fitted (:attr:`shape`); the signal models take them apart."""
-        sh = {**self.shape, **(shape or {})}
-        return {k: x for k, x in sh.items() if k in values and k in CANDIDATES and CANDIDATES[k].profile}
-
-    def evaluate(self, values: dict, signals, shape: dict | None = None) -> list[dict]:
+    def evaluate(self, values: dict, signals) -> list[dict]:
         """Residuals of every log with effect magnitudes ``values`` (only ``signals`` computed; the
-        shaped candidates' shape parameters from :meth:`with_shapes`, the profiled ones from
-        :meth:`profiled`, ``shape`` overriding)."""
-        prof = self.profiled(values, shape) or None
+        candidates' second parameters from :meth:`with_shapes` unless given)."""
         values = self.with_shapes(values)
-        return [residuals(lg, _requested(predict(lg, values, signals, prof), signals)) for lg in self.logs]
+        return [residuals(lg, _requested(predict(lg, values, signals), signals)) for lg in self.logs]
 
     def scores_shaped(self, cid: str, accepted: dict, grid: np.ndarray, sgrid: np.ndarray, signals):
         """:meth:`block_scores` of the magnitude x shape grid of a shaped candidate (rows shape-major)
@@ -129,7 +127,7 @@ class Search:
         ns, nm = len(sgrid), len(w)
         total, parts = None, {}
         for li, lg in enumerate(self.logs):
-            pred = _requested(predict(lg, values, signals, self.profiled(accepted) or None), signals)
+            pred = _requested(predict(lg, values, signals), signals)
             slope = pred.pop("voltage_slope", None)
             res = residuals(lg, pred)  # without the slope: the voltage's SOC offset is not yet profiled out
             for sig in signals:
@@ -186,8 +184,8 @@ class Search:
         if sgrid is not None:  # magnitude x shape on one grid, one batched evaluation (rows: shape-major)
             sc, parts = self.scores_shaped(cid, accepted, grid, sgrid, signals)
         elif prof is not None:  # magnitude x profiled values, one batched evaluation (rows: profile-major)
-            sc, parts = self.block_scores(self.evaluate({**accepted, cid: np.tile(grid, len(prof))}, signals,
-                                                        {cid: np.repeat(prof, m)}), signals)
+            sc, parts = self.block_scores(self.evaluate({**accepted, cid: np.tile(grid, len(prof)),
+                                                         c.profile_key: np.repeat(prof, m)}, signals), signals)
         else:
             sc, parts = self.block_scores(self.evaluate({**accepted, cid: grid}, signals), signals)
         sc0, parts0 = self.block_scores(self.evaluate(dict(accepted), signals), signals)

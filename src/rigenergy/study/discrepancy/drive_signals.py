@@ -17,6 +17,7 @@ from rigenergy.components.driveline import topology
 from rigenergy.parameters.effects import IDLE_LOSS_REFERENCE_RADPS
 from rigenergy.parameters.vehicle import batched, get_value, with_values
 from rigenergy.simulation.qss import simulate_qss
+from rigenergy.study.discrepancy.settings import IDLE_EXPONENT_KEY
 from rigenergy.study.estimation.transmission import TransmissionProblem
 
 # ``log`` below is a prepared log, signals.LogInputs (not imported: signals imports this module)
@@ -38,7 +39,7 @@ def true_grade(log, scale: float, bias_pct: float) -> np.ndarray:
     return (log.grade - bias_pct / 100.0) / (1.0 + scale)
 
 
-def _idle_loss_power_torque(log, values: dict, nb: int, shape: dict) -> np.ndarray | float:
+def _idle_loss_power_torque(log, values: dict, nb: int) -> np.ndarray | float:
     """Motor torque (B, T - 1) of ``gearbox_idle_loss_power`` beyond the model: with the clutch
     closed the gearbox input turns with the motor, so the loss P0 = m w_ref (w / w_ref)^k at the input
     adds P0 / w = m (w / w_ref)^(k - 1) to the motor torque (exactly what the backward model adds
@@ -46,16 +47,16 @@ def _idle_loss_power_torque(log, values: dict, nb: int, shape: dict) -> np.ndarr
     m = np.asarray(values.get("gearbox_idle_loss_power", 0.0), float).ravel()
     if not np.any(m):
         return 0.0
-    k = np.broadcast_to(np.asarray(shape.get("gearbox_idle_loss_power", 2.0), float).ravel(), (nb,))
+    k = np.broadcast_to(np.asarray(values.get(IDLE_EXPONENT_KEY, 2.0), float).ravel(), (nb,))
     w_in = 0.5 * (log.speed[1:] + log.speed[:-1]) / float(log.vehicle.wheel_radius_m) * topology(log.vehicle).ratio
     x = np.maximum(w_in, 0.0)[None, :] / IDLE_LOSS_REFERENCE_RADPS
     return np.broadcast_to(m, (nb,))[:, None] * np.where(x > 0.0, x ** (k[:, None] - 1.0), 0.0)
 
 
-def torque_signal(log, values: dict, nb: int, shape: dict | None = None) -> np.ndarray:
+def torque_signal(log, values: dict, nb: int) -> np.ndarray:
     """Quasi-static motor torque (B, T - 1) over the smoothed measured speed and the logged grade."""
-    base = {k: x for k, x in values.items() if k != "gearbox_idle_loss_power"}
-    return _qss_torque(log, base, nb) + _idle_loss_power_torque(log, values, nb, shape or {})
+    base = {k: x for k, x in values.items() if k not in ("gearbox_idle_loss_power", IDLE_EXPONENT_KEY)}
+    return _qss_torque(log, base, nb) + _idle_loss_power_torque(log, values, nb)
 
 
 def _qss_torque(log, values: dict, nb: int) -> np.ndarray:

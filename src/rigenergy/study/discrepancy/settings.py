@@ -31,10 +31,11 @@ class Candidate:
     #: a second (shape) parameter fitted with the magnitude on a log-spaced grid: (values key, lower
     #: bound, upper bound, grid points); the RC pair's time constant
     shape: tuple | None = None
-    #: or a second parameter profiled over these values, passed to the signal models apart
-    #: (``signals.predict(..., shape)``; the idle loss's speed exponent). Either pays
-    #: :data:`SHAPE_PENALTY` margins of held-out gain
+    #: or a second parameter profiled over these values (the idle loss's speed exponent), under the
+    #: values key ``profile_key``. Either second parameter reaches the signal models in the effect
+    #: values (``Search.with_shapes``) and pays :data:`SHAPE_PENALTY` margins of held-out gain
     profile: tuple[float, ...] = ()
+    profile_key: str = ""
 
 
 #: Held-out gain a candidate pays per parameter beyond its magnitude, in margins (the margin is the
@@ -43,6 +44,8 @@ class Candidate:
 SHAPE_PENALTY = 1.0
 #: Key of the RC pair's fitted time constant in the effect values (s).
 RC_TAU_KEY = "rc_polarisation_tau_s"
+#: Key of the idle loss's fitted speed exponent k in the effect values.
+IDLE_EXPONENT_KEY = "gearbox_idle_loss_power_exponent"
 
 
 CANDIDATES: dict[str, Candidate] = {c.id: c for c in [
@@ -64,7 +67,8 @@ CANDIDATES: dict[str, Candidate] = {c.id: c for c in [
     Candidate("voltage_sensor_gain", (-0.05, 0.05), ("voltage", "current")),
     # --- drive side ---
     Candidate("grade_bias", (-3.0, 3.0), ("torque",)),
-    Candidate("gearbox_idle_loss_power", (0.0, 20.0), ("torque",), profile=IDLE_LOSS_EXPONENTS[1:]),
+    Candidate("gearbox_idle_loss_power", (0.0, 20.0), ("torque",), profile=IDLE_LOSS_EXPONENTS[1:],
+              profile_key=IDLE_EXPONENT_KEY),
     Candidate("lockup_slip", (0.0, 0.1), ("lockup_speed",)),
 ]}
 for _c in CANDIDATES.values():

@@ -381,11 +381,11 @@ def _current_signal(log: LogInputs, values: dict, nb: int) -> np.ndarray:
     return (p_dc[None, :] + aux) / log.voltage[None, :] + _col(values, "current_sensor_offset", nb)
 
 
-def predict(log: LogInputs, values: dict, signals=SIGNALS, shape: dict | None = None) -> dict:
+def predict(log: LogInputs, values: dict, signals=SIGNALS) -> dict:
     """Model predictions (B, T) of the measured signals with effect magnitudes ``values``
-    (id -> scalar or (B,) array). Only the requested signals are computed. ``shape``: the profiled
-    second parameter of a candidate (id -> scalar or (B,) array; ``gearbox_idle_loss_power``: k)."""
-    sizes = [np.size(x) for x in values.values()] + [np.size(x) for x in (shape or {}).values()] or [1]
+    (id -> scalar or (B,) array; also the candidates' second parameters under their keys, e.g.
+    ``settings.RC_TAU_KEY``). Only the requested signals are computed."""
+    sizes = [np.size(x) for x in values.values()] or [1]
     nb = max(sizes)
     out = {}
     # only the signals this log carries (a bench log: voltage and SOC; no open-clutch interval: no speed)
@@ -400,7 +400,7 @@ def predict(log: LogInputs, values: dict, signals=SIGNALS, shape: dict | None = 
     if "current" in signals:
         out["current"] = _current_signal(log, values, nb)
     if "torque" in signals:
-        out["torque"] = torque_signal(log, values, nb, shape)
+        out["torque"] = torque_signal(log, values, nb)
     if "lockup_speed" in signals:
         out["lockup_speed"] = lockup_speed_signal(log, values, nb)
     if "motor_speed" in signals and log.trans is not None:
