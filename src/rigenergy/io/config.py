@@ -6,12 +6,15 @@ import copy
 import math
 from importlib import resources
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-import jsonschema
 import yaml
 
 from rigenergy.errors import ConfigError
+from rigenergy.io import schema_fast
+
+if TYPE_CHECKING:
+    import jsonschema
 
 
 #: PyYAML's libyaml (C) safe loader where PyYAML has it: the same objects as ``yaml.safe_load``
@@ -70,24 +73,41 @@ def _with_defaults(validator_class):
                     instance[prop] = copy.deepcopy(sub["default"])
         yield from validate_props(validator, properties, instance, schema)
 
+    import jsonschema
+
     return jsonschema.validators.extend(validator_class, {"properties": set_defaults})
 
 
-_Validator = _with_defaults(jsonschema.Draft202012Validator)
+_VALIDATOR: list = []
 
 
-def _retrieve(uri: str):
-    """A schema a ``$ref`` names by file (relative to the referring schema's ``$id``)."""
+def _validator_class():
+    """jsonschema's draft 2020-12 validator that fills defaults; jsonschema is imported on first use
+    (valid files of the packaged schemas never need it: :mod:`rigenergy.io.schema_fast`)."""
+    if not _VALIDATOR:
+        import jsonschema
+
+        _VALIDATOR.append(_with_defaults(jsonschema.Draft202012Validator))
+    return _VALIDATOR[0]
+
+
+def schema_file(uri: str) -> dict:
+    """A schema file a ``$ref`` names (a ``file:`` URI, relative refs resolved by the caller)."""
     from urllib.parse import urlparse
     from urllib.request import url2pathname
-
-    from referencing import Resource
 
     parsed = urlparse(uri)
     if parsed.scheme != "file":
         raise ConfigError(uri, "only schema files can be referenced")
     with open(url2pathname(parsed.path), encoding="utf-8") as fh:
-        return Resource.from_contents(yaml.load(fh, Loader=LOADER))
+        return yaml.load(fh, Loader=LOADER)
+
+
+def _retrieve(uri: str):
+    """A schema a ``$ref`` names by file (relative to the referring schema's ``$id``), for jsonschema."""
+    from referencing import Resource
+
+    return Resource.from_contents(schema_file(uri))
 
 
 def read_schema(path: str | Path) -> dict:
@@ -120,10 +140,16 @@ def _describe(error: jsonschema.ValidationError) -> tuple[str, str]:
 
 
 def validate(data: Any, schema: dict, path: str | Path) -> Any:
-    """Validate ``data`` (filling schema defaults in place); raise one clear :class:`ConfigError`."""
+    """Validate ``data`` (filling schema defaults in place); raise one clear :class:`ConfigError`.
+    A valid file is decided by :mod:`rigenergy.io.schema_fast` where the schema allows; anything
+    else (and every error message) goes through jsonschema."""
+    fast = schema_fast.compile_schema(schema, schema_file)
+    if fast is not None and fast.valid(data):
+        _check_finite(data, path, "")
+        return data
     from referencing import Registry
 
-    validator = _Validator(schema, registry=Registry(retrieve=_retrieve))
+    validator = _validator_class()(schema, registry=Registry(retrieve=_retrieve))
     errors = sorted(validator.iter_errors(data), key=lambda e: (len(e.absolute_path), list(map(str, e.absolute_path))))
     if errors:
         # the deepest, most specific message of the first error branch

@@ -479,7 +479,7 @@ properties:
             Options left out take the library's defaults (rigenergy.study.ddp.options.DDPOptions, docs/ddp.md).
           properties:
             vehicle: {$ref: "#/$defs/name", description: a key of vehicles}
-            route: {type: string, minLength: 1, description: a key of cycles holding a route, or a route YAML/CSV file}
+            route: {type: string, minLength: 1, description: "a key of cycles holding a route, or a route YAML/CSV file"}
             ds_m: {type: number, exclusiveMinimum: 0, description: overrides grid.ds_m}
             n_speeds: {type: integer, minimum: 3, description: overrides grid.n_speeds}
             max_trip_time_s: {type: [number, "null"], exclusiveMinimum: 0, description: "longest trip time (s); null: no limit"}
