@@ -39,6 +39,14 @@ def test_fmt_pct_and_fmt_small():
 
 
 # ----------------------------------------------------------------------------- numerics
+def test_bilinear_gives_nan_for_nan_not_an_index_error():
+    x, y = np.array([0.0, 1.0, 2.0]), np.array([0.0, 10.0])
+    z = np.arange(6.0).reshape(3, 2)
+    out = bilinear(x, y, z, np.array([0.5, np.nan, 5.0, -1.0]), np.array([5.0, 5.0, np.nan, 20.0]))
+    assert np.isnan(out[1]) and np.isnan(out[2])
+    assert out[0] == pytest.approx(0.5 * 2.0 + 0.5) and out[3] == pytest.approx(1.0)
+
+
 def test_bilinear_reproduces_a_plane_and_clamps_at_the_edges():
     x, y = np.array([0.0, 1.0, 3.0]), np.array([10.0, 20.0])
     z = 2.0 * x[:, None] + 0.5 * y[None, :]  # a plane is interpolated exactly

@@ -75,6 +75,8 @@ def _bilinear(x, y, xg, yg, z, xi, yi):
     ny = yg.shape[0]
     fx = interp_scalar(x, xg, xi)
     fy = interp_scalar(y, yg, yi)
+    if np.isnan(fx) or np.isnan(fy):  # int(NaN) would index anywhere (no bounds check here)
+        return np.nan
     i = min(int(fx), nx - 2)
     j = min(int(fy), ny - 2)
     a = fx - i
