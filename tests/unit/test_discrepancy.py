@@ -387,3 +387,21 @@ def test_a_profiled_exponent_at_its_upper_end_is_not_named():
     r = rejection(fit, structured, s)
     assert r["reason"] == "at_bound" and r["bound"] == 2.5
     assert rejection(dict(fit, shape=1.5, shape_at_bound=False), structured, s) is None
+
+
+def test_report_says_no_gain_when_the_calibration_saw_none(shipped, tmp_path):
+    """The report's calibration clause: a largest effect-free gain of 0 is "no gain", not "more than 0"."""
+    import json
+
+    from rigenergy.report.sections import discrepancy_section
+
+    f = json.loads((shipped[2] / "findings.json").read_text())
+    said = {}
+    for gain in (0.0, 0.021):
+        f["calibration"] = {"source": "calibration.json", "seeds": [1001, 1002, 1003], "largest_gain": gain,
+                            "margin": 0.05}
+        path = tmp_path / f"findings_{gain}.json"
+        path.write_text(json.dumps(f))
+        said[gain] = json.dumps(discrepancy_section(path), ensure_ascii=False, default=str)
+    assert "no candidate gained anything" in said[0.0] and "more than 0" not in said[0.0]
+    assert "no candidate gained more than 0.021" in said[0.021] and "twice that" in said[0.021]

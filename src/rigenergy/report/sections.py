@@ -39,6 +39,8 @@ MODEL_ERROR_WORDS = {
 #: how the report names the sources of evaluation logs
 RIG_LABELS = {"own": "project's rig", "variant": "variant rig", "pybamm": "PyBaMM cells"}
 PARAMETER_SYMBOLS = {"inertia_kgm2": "J", "coulomb_friction_Nm": "T_c", "viscous_friction_Nms_per_rad": "ν"}
+#: an effect-free calibration gain below this (noise variances per sample) is reported as "no gain"
+NO_GAIN = 1e-6
 
 SIGNAL_LABELS = {"voltage": "battery voltage (V)", "soc": "SOC (%-points)", "current": "battery current (A)",
                  "torque": "motor torque (N m)", "motor_speed": "motor speed, clutch open (rad/s)"}
@@ -378,9 +380,12 @@ def discrepancy_section(findings_file, truth_note: str = "", evaluation_file=Non
                "unexplained_residual": "an unexplained residual remains"}.get(f["verdict"], f["verdict"])
     cal = f.get("calibration") or {}
     if cal.get("seeds"):
-        how = (f"by more than the margin of {num(cal['margin'], 'value')} noise variances per sample (on "
-               f"{num(len(cal['seeds']), 'count')} effect-free rig logs no candidate gained more than "
-               f"{num(cal['largest_gain'], 'noise_variances')}; the margin is at least twice that, "
+        on = f"on {num(len(cal['seeds']), 'count')} effect-free rig logs"
+        seen = (f"{on} no candidate gained anything (largest gain below 10⁻⁶), so the configured margin applies"
+                if cal["largest_gain"] < NO_GAIN else
+                f"{on} no candidate gained more than {num(cal['largest_gain'], 'noise_variances')}; the margin is "
+                "at least twice that")
+        how = (f"by more than the margin of {num(cal['margin'], 'value')} noise variances per sample ({seen}, "
                "results/discrepancy/calibration.json)")
     else:
         how = "by more than the built-in margin (docs/discrepancy.md)"
