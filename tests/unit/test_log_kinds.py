@@ -3,7 +3,6 @@ of a log whose current the drive cannot explain."""
 
 from pathlib import Path
 
-import numpy as np
 import pandas as pd
 import pytest
 

@@ -469,7 +469,7 @@ def before_after_figure(result: Mapping, series: Mapping) -> Figure:
             ax.plot(t, (d[1] - d[0]) * scale, color=colours[1])
             ax.axhline(0.0, color="#404040", linewidth=0.8)
             ax.set_title(f"total over the cycle: {total}", fontsize=9, loc="right")
-        axes[1].set_ylabel(f"battery energy,\noptimised - initial (Wh)")
+        axes[1].set_ylabel("battery energy,\noptimised - initial (Wh)")
         axes[2].set_ylabel("integral of 1/\u03b7_motor,\noptimised - initial (s)")
         axes[2].set_xlabel("time (min)")
         ba = result["before_after"]

@@ -88,7 +88,6 @@ def reconciliation(vehicle_path, scaled_path, battery_path, requirements_path, f
     (log -> results/validation/battery/<log>.json) adds ``logs``: the battery validation's
     voltage error against the discrepancy stage's "before" of the same log, and why they differ."""
     file_boomer = load_vehicle(vehicle_path)
-    scaled = design_vehicle(vehicle_path, scaled_path)
     sized_pack = design_vehicle(vehicle_path, scaled_path, battery_path)
     final = design_boomer(vehicle_path, scaled_path, battery_path, requirements_path)
     rec_all = ["scaled parameters", "sized pack", "sized central motor"]
