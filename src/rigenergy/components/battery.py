@@ -23,7 +23,7 @@ import numpy as np
 from rigenergy.numerics.jit import jitable
 
 from rigenergy.errors import BatteryLimitError
-from rigenergy.numerics.interp import bilinear
+from rigenergy.numerics.interp import bilinear, interp
 from rigenergy.units import S_PER_H
 
 
@@ -49,15 +49,23 @@ def resistance_ohm(battery, soc_pct, temperature_C):
             * cell_resistance_ohm(battery, soc_pct, temperature_C))
 
 
+def resistance_column(battery, temperature_C):
+    """(factor, SOC knots, cell column) with R_pack(soc) = factor * interp(soc, knots, column) at one
+    temperature: the table collapsed once (what :func:`resistance_function` evaluates, and the
+    compiled backward kernel's tables)."""
+    factor = battery.cells_in_series / battery.cells_in_parallel * battery.resistance_scale * 1e-3
+    rows = battery.r_cell_mOhm
+    t = np.clip(float(temperature_C), battery.r_temperature_C[0], battery.r_temperature_C[-1])
+    col = np.array([np.interp(t, battery.r_temperature_C, rows[:, j]) for j in range(rows.shape[1])])
+    return factor, battery.r_soc_pct, col
+
+
 def resistance_function(battery, temperature_C):
     """``soc -> R_pack`` for a fixed temperature (scalar or series); the table is collapsed once."""
-    factor = battery.cells_in_series / battery.cells_in_parallel * battery.resistance_scale * 1e-3
     if np.ndim(temperature_C) == 0:
-        rows = battery.r_cell_mOhm
-        t = np.clip(float(temperature_C), battery.r_temperature_C[0], battery.r_temperature_C[-1])
-        col = np.array([np.interp(t, battery.r_temperature_C, rows[:, j]) for j in range(rows.shape[1])])
-        soc_knots = battery.r_soc_pct
+        factor, soc_knots, col = resistance_column(battery, temperature_C)
         return lambda soc: factor * np.interp(soc, soc_knots, col)
+    factor = battery.cells_in_series / battery.cells_in_parallel * battery.resistance_scale * 1e-3
     return lambda soc: factor * bilinear(battery.r_temperature_C, battery.r_soc_pct, battery.r_cell_mOhm,
                                          temperature_C, soc)
 
@@ -75,6 +83,7 @@ def temperature_resistance_factor(temperature_C, coeff_per_K, reference_C):
     return 1.0 + coeff_per_K * np.maximum(reference_C - temperature_C, 0.0)
 
 
+@jitable
 def max_power_W(ocv, r_ohm):
     """Largest terminal power the OCV-R model can deliver: OCV^2 / (4 R)."""
     return ocv * ocv / (4.0 * r_ohm)
@@ -82,7 +91,7 @@ def max_power_W(ocv, r_ohm):
 
 def current_from_power_A(p_W, ocv, r_ohm, where: str = ""):
     """Exact solution of (2.5)-(2.7) for the current; raises beyond the battery's power limit."""
-    disc = ocv * ocv - 4.0 * r_ohm * p_W
+    disc = power_discriminant(p_W, ocv, r_ohm)
     if np.any(disc < 0.0):
         bad = np.flatnonzero(np.ravel(disc < 0.0))
         p = np.ravel(np.broadcast_to(p_W, np.shape(disc)))[bad[0]]
@@ -90,9 +99,22 @@ def current_from_power_A(p_W, ocv, r_ohm, where: str = ""):
         raise BatteryLimitError(
             f"battery cannot deliver {p / 1e3:.1f} kW{where}: the OCV-R limit OCV^2/(4R) is "
             f"{pmax / 1e3:.1f} kW ({bad.size} samples beyond it); use a larger pack or less power")
+    return current_at_discriminant_A(p_W, ocv, disc)
+
+
+@jitable
+def power_discriminant(p_W, ocv, r_ohm):
+    """OCV^2 - 4 R P: the discriminant of R I^2 - OCV I + P = 0 (negative beyond the power limit)."""
+    return ocv * ocv - 4.0 * r_ohm * p_W
+
+
+@jitable
+def current_at_discriminant_A(p_W, ocv, disc):
+    """The root I = 2 P / (OCV + sqrt(disc)) of :func:`current_from_power_A` (``disc`` >= 0)."""
     return 2.0 * p_W / (ocv + np.sqrt(disc))
 
 
+@jitable
 def terminal_voltage_V(ocv, r_ohm, current_A):
     """U = OCV - R I (2.7)."""
     return ocv - r_ohm * current_A
@@ -100,7 +122,13 @@ def terminal_voltage_V(ocv, r_ohm, current_A):
 
 def soc_after_pct(soc0_pct, current_A, dt_s, capacity_Ah):
     """SOC at the end of every interval by coulomb counting (cumulative sum on the last axis)."""
-    return soc0_pct - 100.0 * np.cumsum(current_A * dt_s, axis=-1) / (S_PER_H * capacity_Ah)
+    return coulomb_count_pct(soc0_pct, np.cumsum(current_A * dt_s, axis=-1), capacity_Ah)
+
+
+@jitable
+def coulomb_count_pct(soc0_pct, charge_As, capacity_Ah):
+    """SOC after the charge ``charge_As`` (A s, positive discharging) has left the pack (2.8, 2.10)."""
+    return soc0_pct - 100.0 * charge_As / (S_PER_H * capacity_Ah)
 
 
 def soc_at_starts_pct(soc0_pct, current_A, dt_s, capacity_Ah):
@@ -123,21 +151,37 @@ def bms_current_factors(battery, soc_pct=None, temperature_C=None):
         fc = np.interp(temperature_C, battery.bms_temperature_C, battery.bms_charge_factor)
         fd = np.interp(temperature_C, battery.bms_temperature_C, battery.bms_discharge_factor)
     if battery.bms_soc_pct is not None and soc_pct is not None:
-        fc = fc * np.interp(soc_pct, battery.bms_soc_pct, battery.bms_charge_soc_factor)
-        fd = fd * np.interp(soc_pct, battery.bms_soc_pct, battery.bms_discharge_soc_factor)
+        fc, fd = bms_soc_factors(fc, fd, soc_pct, battery.bms_soc_pct, battery.bms_charge_soc_factor,
+                                 battery.bms_discharge_soc_factor)
     return fc, fd
+
+
+@jitable
+def bms_soc_factors(fc, fd, soc_pct, soc_tab, charge_tab, discharge_tab):
+    """The (charge, discharge) factors ``fc``, ``fd`` times the BMS's SOC tables at ``soc_pct``."""
+    return fc * interp(soc_pct, soc_tab, charge_tab), fd * interp(soc_pct, soc_tab, discharge_tab)
 
 
 def current_limits_A(battery, ocv, r_ohm, soc_pct=None, temperature_C=None):
     """(I_min <= 0, I_max >= 0) from cell current limits and cell voltage limits; with the pack's
     ``soc_pct`` and ``temperature_C`` also the BMS's derating (:func:`bms_current_factors`)."""
-    n_s, n_p = battery.cells_in_series, battery.cells_in_parallel
     fc, fd = bms_current_factors(battery, soc_pct, temperature_C)
-    i_max = np.minimum(fd * battery.cell.max_discharge_current_A * n_p, (ocv - battery.cell.min_voltage_V * n_s) / r_ohm)
-    i_min = np.maximum(-fc * battery.cell.max_charge_current_A * n_p, (ocv - battery.cell.max_voltage_V * n_s) / r_ohm)
+    c = battery.cell
+    return pack_current_limits_A(ocv, r_ohm, fc, fd, battery.cells_in_series, battery.cells_in_parallel,
+                                 c.max_discharge_current_A, c.max_charge_current_A, c.min_voltage_V, c.max_voltage_V)
+
+
+@jitable
+def pack_current_limits_A(ocv, r_ohm, fc, fd, n_s, n_p, i_discharge_cell_A, i_charge_cell_A, u_min_cell_V,
+                          u_max_cell_V):
+    """(I_min <= 0, I_max >= 0) of :func:`current_limits_A` from the pack's numbers and the BMS
+    factors ``fc`` (charge), ``fd`` (discharge)."""
+    i_max = np.minimum(fd * i_discharge_cell_A * n_p, (ocv - u_min_cell_V * n_s) / r_ohm)
+    i_min = np.maximum(-fc * i_charge_cell_A * n_p, (ocv - u_max_cell_V * n_s) / r_ohm)
     return np.minimum(i_min, 0.0), np.maximum(i_max, 0.0)
 
 
+@jitable
 def power_at_current_W(ocv, r_ohm, current_A):
     """Terminal power P = (OCV - R I) I."""
     return (ocv - r_ohm * current_A) * current_A

@@ -47,5 +47,6 @@ def output_power_W(p_in_W, w_in_radps, efficiency, a_W_per_radps=0.0, b_W_per_ra
     return select(p >= 0.0, p * efficiency, p / efficiency)
 
 
+@jitable
 def input_speed_radps(w_out_radps, ratio):
     return ratio * w_out_radps

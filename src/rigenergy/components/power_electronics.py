@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
-import numpy as np
+from rigenergy.numerics.jit import jitable
+from rigenergy.numerics.select import select
 
 
+@jitable
 def dc_power_W(p_ac_W, efficiency):
     """DC-side power for AC-side power: drawn p/eta when motoring, p*eta when regenerating."""
-    return np.where(p_ac_W >= 0.0, p_ac_W / efficiency, p_ac_W * efficiency)
+    return select(p_ac_W >= 0.0, p_ac_W / efficiency, p_ac_W * efficiency)
 
 
 def auxiliary_battery_power_W(aux_power_W, dcdc_efficiency):

@@ -113,18 +113,26 @@ class InverseTable:
 
     def pump_point(self, t_turbine_Nm, w_turbine_radps, rho_d5_):
         """(w_pump, T_pump, phi) for T_t > 0; where T_t <= 0 returns w_pump = w_t, T_pump = 0."""
-        t_t = np.asarray(t_turbine_Nm, dtype=float)
-        w_t = np.asarray(w_turbine_radps, dtype=float)
-        pos = t_t > 0.0
-        h_star = np.where(pos, rho_d5_ * w_t * w_t / np.where(pos, t_t, 1.0), np.inf)
-        phi = np.interp(h_star, self.h, self.phi, right=self.phi[-1])
-        psi = np.interp(phi, self.phi_tab, self.psi_tab)
-        xi = np.interp(phi, self.phi_tab, self.xi_tab)
-        t_p = np.where(pos, t_t / psi, 0.0)
-        w_p = np.where(pos, np.sqrt(t_p / (xi * rho_d5_)), w_t)
-        # at tiny torques phi is clamped below 1; the coupling point w_p = w_t/phi is the limit
-        w_p = np.where(pos, np.maximum(w_p, w_t), w_p)
-        return w_p, t_p, np.where(pos, phi, 1.0)
+        return pump_point(np.asarray(t_turbine_Nm, dtype=float), np.asarray(w_turbine_radps, dtype=float), rho_d5_,
+                          self.h, self.phi, self.phi_tab, self.psi_tab, self.xi_tab)
+
+
+@jitable
+def pump_point(t_turbine_Nm, w_turbine_radps, rho_d5_, h_tab, phi_grid, phi_tab, psi_tab, xi_tab):
+    """:meth:`InverseTable.pump_point` on the table's arrays (``h_tab`` = h(phi_grid)); arrays in numpy,
+    scalars in compiled kernels."""
+    t_t = t_turbine_Nm
+    w_t = w_turbine_radps
+    pos = t_t > 0.0
+    h_star = select(pos, rho_d5_ * w_t * w_t / select(pos, t_t, 1.0), np.inf)
+    phi = interp(h_star, h_tab, phi_grid)  # beyond the table: phi_grid[-1], the largest ratio
+    psi = interp(phi, phi_tab, psi_tab)
+    xi = interp(phi, phi_tab, xi_tab)
+    t_p = select(pos, t_t / psi, 0.0)
+    w_p = select(pos, np.sqrt(t_p / (xi * rho_d5_)), w_t)
+    # at tiny torques phi is clamped below 1; the coupling point w_p = w_t/phi is the limit
+    w_p = select(pos, np.maximum(w_p, w_t), w_p)
+    return w_p, t_p, select(pos, phi, 1.0)
 
 
 _INVERSE_CACHE: dict = {}

@@ -79,15 +79,38 @@ CHUNK_ELEMENTS = 60_000
 ENERGY_ONLY = ("battery_internal_power_W",)
 
 
+#: The engines of :func:`simulate_qss`: whole-cycle numpy passes with a fixed point on SOC, or the
+#: compiled single pass of :mod:`rigenergy.simulation.qss_kernel` (numba, loaded only when asked for).
+ENGINES = ("numpy", "compiled")
+
+#: Every series of a result, in the order the result holds them (both engines).
+SERIES_NAMES = ("wheel_power_W", "brake_power_W", "inertia_power_W", "wheel_inertia_power_W", "aerodynamic_power_W",
+                "rolling_power_W", "grade_power_W", "driveline_inertia_power_W", "loss_motor_W", "loss_inverter_W",
+                "loss_transmission_friction_W", "loss_torque_converter_W", "loss_gearbox_W", "loss_differential_W",
+                "loss_planetary_W", "aux_power_W", "loss_dcdc_W", "loss_battery_W", "battery_internal_power_W",
+                "battery_power_W", "battery_current_A", "battery_voltage_V", "battery_ocv_V", "soc_pct",
+                "soc_end_pct", "speed_mps", "accel_mps2", "grade", "motor_speed_radps", "motor_torque_Nm",
+                "motor_electrical_power_W", "motor_mech_power_W", "lockup_engaged", "motor_torque_exceeded",
+                "battery_current_exceeded")
+
+
 def simulate_qss(vehicle: Vehicle, cycle: Cycle, *, battery_temperature_C=None, soc0_pct=None,
-                 soc_tol_pct: float = 1e-4, max_soc_iterations: int = 20, keep=None) -> SimulationResult:
+                 soc_tol_pct: float = 1e-4, max_soc_iterations: int = 20, keep=None,
+                 engine: str = "numpy") -> SimulationResult:
     """Backward simulation of ``vehicle`` over ``cycle``; never mutates its inputs.
 
     ``vehicle`` may be batched (:func:`rigenergy.parameters.vehicle.batched`); series then have shape (B, T).
     ``keep``: the names of the series to return (e.g. ``("battery_internal_power_W",)`` for the
     battery energy of a large batch); the others are dropped chunk by chunk, so a batch of 1 000
     does not hold (and concatenate) all ~40 series. Default: all series.
+    ``engine``: ``"numpy"`` (default; SOC by a fixed point stopped at ``soc_tol_pct``) or
+    ``"compiled"`` (one exact pass in numba; one battery temperature; ``soc_tol_pct`` and
+    ``max_soc_iterations`` unused). The choice is the caller's, never whether numba is loaded.
     """
+    if engine not in ENGINES:
+        raise ValueError(f"simulate_qss(engine={engine!r}): expected one of {ENGINES}")
+    if engine == "compiled":
+        return _simulate_compiled(vehicle, cycle, battery_temperature_C, soc0_pct, keep)
     n_batch = batch_size(vehicle)
     n_t = len(cycle.time_s) - 1
     rows = max(1, CHUNK_ELEMENTS // max(n_t, 1))
@@ -422,6 +445,41 @@ def _series(st: _State, keep=None) -> dict:
     if unknown:
         raise KeyError(f"simulate_qss(keep=...): unknown series {unknown}; expected some of {sorted(make)}")
     return {k: make[k]() for k in names}
+
+
+def _simulate_compiled(vehicle: Vehicle, cycle: Cycle, battery_temperature_C, soc0_pct, keep) -> SimulationResult:
+    """``engine="compiled"``: the kernel's series plus the cycle-level and constant ones."""
+    from rigenergy.simulation import qss_kernel  # numba only where the compiled engine runs
+
+    b = vehicle.battery
+    temp = b.temperature_C if battery_temperature_C is None else battery_temperature_C
+    if np.ndim(temp) != 0:
+        raise ValueError("simulate_qss(engine='compiled'): expected one battery temperature (a number), "
+                         f"got an array of shape {np.shape(temp)}; use engine='numpy' for a temperature series")
+    soc0 = b.initial_soc_pct if soc0_pct is None else soc0_pct
+    names = SERIES_NAMES if keep is None else tuple(keep)
+    unknown = [k for k in names if k not in SERIES_NAMES]
+    if unknown:
+        raise KeyError(f"simulate_qss(keep=...): unknown series {unknown}; expected some of {sorted(SERIES_NAMES)}")
+    n_b = batch_size(vehicle)
+    if n_b is None and np.size(soc0) > 1:
+        n_b = np.size(soc0)
+    arrays = (cycle.mean_speed_mps, cycle.accel_mps2, cycle.interval_grade, cycle.dt_s)
+    series, extra = qss_kernel.run(vehicle, arrays, cycle.name, n_b, names, _needs_forward(keep), float(temp), soc0)
+    shape = (len(arrays[0]),) if n_b is None else (n_b, len(arrays[0]))
+    aux = np.broadcast_to(np.asarray(vehicle.aux_power_W, dtype=float), shape)
+    other = {"aux_power_W": lambda: aux,
+             "loss_dcdc_W": lambda: np.broadcast_to(
+                 auxiliary_battery_power_W(vehicle.aux_power_W, vehicle.dcdc_efficiency), shape) - aux,
+             "speed_mps": lambda: np.broadcast_to(arrays[0], shape),
+             "accel_mps2": lambda: np.broadcast_to(arrays[1], shape),
+             "grade": lambda: np.broadcast_to(arrays[2], shape)}
+    out = {k: series[k] if k in series else (other[k]() if k in other else np.zeros(shape)) for k in names}
+    topo = extra["topo"]
+    meta = dict(n_motors=topo.n_motors, configuration=topo.configuration, soc_iterations=1, soc0_pct=soc0,
+                equivalent_mass_kg=vehicle.mass_kg + wheel_equivalent_mass_kg(vehicle)
+                + driveline_equivalent_mass_kg(vehicle), motor_map=extra["emap"], engine="compiled")
+    return SimulationResult("qss", vehicle, cycle.name, cycle.time_s[:-1], arrays[3], out, meta)
 
 
 def _current(p_bat, ocv, rr, cycle, branch_out):
