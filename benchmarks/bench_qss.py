@@ -1,7 +1,9 @@
 """Quasi-static model (issue 17), against the bare numpy road-load model of _reference.py in the
 same process and the same rounds:
 
-- one 45-minute boomer run at 10 Hz: <= 1.5x the road-load model on the same cycle;
+- one 45-minute boomer run at 10 Hz: <= 1.5x the road-load model on the same cycle, measured for the
+  compiled engine (``simulate_qss(engine="compiled")``; the numpy engine is printed beside it), the
+  numba import and the kernel's cache load measured apart in a fresh interpreter;
 - a batch of 1 000 parameter sets at 1 Hz, asking only for the battery's internal power
   (``simulate_qss(keep=...)``, as the design studies do): <= 0.5 s, <= 0.5 GB peak (tracemalloc,
   in a run of its own), and not slower than a loop of 1 000 single calls;
@@ -37,12 +39,24 @@ def main() -> list[dict]:
     p = ref.params_from_vehicle(yaml.safe_load((ROOT / "config/vehicles/boomer.yaml").read_text()))
     rows = []
 
-    # ---- single run vs the textbook model, interleaved (31 rounds)
-    t = interleaved({"qss": lambda: simulate_qss(v, c10),
+    # ---- the compiled engine's one-off costs, apart from run time: numba's import and the kernel's
+    # load from its cache (or its compilation, on an empty cache), in a fresh interpreter
+    load = _kernel_load_s()
+    rows.append(report("  (compiled engine: numba import, fresh process)", load[0], None))
+    rows.append(report("  (compiled engine: kernel import + load + first call)", load[1], None,
+                       note="cache load, or compilation on an empty cache"))
+
+    # ---- single run vs the textbook model, interleaved (31 rounds): the compiled engine is the goal,
+    # the numpy engine (the cold command's) is reported beside it
+    t = interleaved({"compiled": lambda: simulate_qss(v, c10, engine="compiled"),
+                     "numpy": lambda: simulate_qss(v, c10),
                      "ref": lambda: ref.road_load_model(c10.time_s, c10.speed_mps, c10.grade, p)}, 31, warmup=3)
-    q, r = statistics.median(t["qss"]), statistics.median(t["ref"])
-    rows.append(report("qss single, 45 min @ 10 Hz", q, None, samples=len(c10.time_s)))
-    rows.append(goal("QSS single 45 min @ 10 Hz", q, 1.5, reference=r, ref_name="bare numpy road load"))
+    q, qn, r = statistics.median(t["compiled"]), statistics.median(t["numpy"]), statistics.median(t["ref"])
+    rows.append(report("qss single, 45 min @ 10 Hz, numpy engine (not the goal)", qn, None, samples=len(c10.time_s),
+                       ratio_to_reference=qn / r))
+    rows.append(report("qss single, 45 min @ 10 Hz, compiled engine", q, None, samples=len(c10.time_s)))
+    rows.append(goal("QSS single 45 min @ 10 Hz (engine='compiled')", q, 1.5, reference=r,
+                     ref_name="bare numpy road load"))
 
     # ---- batch of 1000 at 1 Hz, only the battery's internal power, vs a loop of single calls
     c1 = c10.resampled(1.0)
@@ -61,6 +75,8 @@ def main() -> list[dict]:
     rows.append(goal("QSS batch 1000 @ 1 Hz (keep=battery_internal_power_W)", b, 0.5,
                      note=f"(process CPU {cpu:.3f} s, one thread)"))
     rows.append(goal("QSS batch 1000 vs a loop of 1000 single calls", b, 1.0, reference=lp, ref_name="loop of singles"))
+    bc = statistics.median(interleaved({"c": lambda: simulate_qss(vb, c1, keep=KEEP, engine="compiled")}, 5)["c"])
+    rows.append(report("  (for comparison: the batch with engine='compiled', rows in parallel)", bc, None))
     tracemalloc.start()
     batch()
     peak = tracemalloc.get_traced_memory()[1] / 1e9
@@ -88,6 +104,28 @@ def main() -> list[dict]:
     rows.append(goal("QSS scaling exponent in cycle length (100-1000 s, batch 1000)", p_len, 1.05, unit=""))
     rows.append(goal("QSS scaling exponent in batch size (100-1000, 1000 s)", p_b, 1.05, unit=""))
     return rows
+
+
+_LOAD: list = []
+
+
+def _kernel_load_s() -> tuple[float, float]:
+    """(numba import, kernel module import + first call) seconds in a fresh interpreter (measured once)."""
+    if not _LOAD:
+        import json
+        import os
+        import subprocess
+
+        code = ("import json, time; t0 = time.perf_counter(); import numba; t1 = time.perf_counter();"
+                "from rigenergy.parameters.vehicle import load_vehicle; from rigenergy.simulation.cycle import load_cycle;"
+                "from rigenergy.simulation.qss import simulate_qss;"
+                f"v = load_vehicle({str(ROOT / 'config/vehicles/boomer.yaml')!r});"
+                f"c = load_cycle({str(ROOT / 'config/cycles/slope_route.yaml')!r}); t2 = time.perf_counter();"
+                "simulate_qss(v, c, engine='compiled'); t3 = time.perf_counter();"
+                "print(json.dumps([t1 - t0, t3 - t2]))")
+        out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, env=os.environ)
+        _LOAD.extend(json.loads(out.stdout.strip().splitlines()[-1]))
+    return _LOAD[0], _LOAD[1]
 
 
 if __name__ == "__main__":
