@@ -171,14 +171,41 @@ def current_limits_A(battery, ocv, r_ohm, soc_pct=None, temperature_C=None):
                                  c.max_discharge_current_A, c.max_charge_current_A, c.min_voltage_V, c.max_voltage_V)
 
 
+def charge_limit_A(battery, ocv, r_ohm, soc_pct=None, temperature_C=None):
+    """I_min <= 0 of :func:`current_limits_A` alone (where only regeneration is checked)."""
+    fc, _ = bms_current_factors(battery, soc_pct, temperature_C)
+    c = battery.cell
+    return pack_charge_limit_A(ocv, r_ohm, fc, battery.cells_in_series, battery.cells_in_parallel,
+                               c.max_charge_current_A, c.max_voltage_V)
+
+
+def discharge_limit_A(battery, ocv, r_ohm, soc_pct=None, temperature_C=None):
+    """I_max >= 0 of :func:`current_limits_A` alone."""
+    _, fd = bms_current_factors(battery, soc_pct, temperature_C)
+    c = battery.cell
+    return pack_discharge_limit_A(ocv, r_ohm, fd, battery.cells_in_series, battery.cells_in_parallel,
+                                  c.max_discharge_current_A, c.min_voltage_V)
+
+
 @jitable
 def pack_current_limits_A(ocv, r_ohm, fc, fd, n_s, n_p, i_discharge_cell_A, i_charge_cell_A, u_min_cell_V,
                           u_max_cell_V):
     """(I_min <= 0, I_max >= 0) of :func:`current_limits_A` from the pack's numbers and the BMS
     factors ``fc`` (charge), ``fd`` (discharge)."""
-    i_max = np.minimum(fd * i_discharge_cell_A * n_p, (ocv - u_min_cell_V * n_s) / r_ohm)
-    i_min = np.maximum(-fc * i_charge_cell_A * n_p, (ocv - u_max_cell_V * n_s) / r_ohm)
-    return np.minimum(i_min, 0.0), np.maximum(i_max, 0.0)
+    return (pack_charge_limit_A(ocv, r_ohm, fc, n_s, n_p, i_charge_cell_A, u_max_cell_V),
+            pack_discharge_limit_A(ocv, r_ohm, fd, n_s, n_p, i_discharge_cell_A, u_min_cell_V))
+
+
+@jitable
+def pack_discharge_limit_A(ocv, r_ohm, fd, n_s, n_p, i_discharge_cell_A, u_min_cell_V):
+    """I_max >= 0: the discharge current limit (cell current times the BMS factor ``fd``, cell voltage)."""
+    return np.maximum(np.minimum(fd * i_discharge_cell_A * n_p, (ocv - u_min_cell_V * n_s) / r_ohm), 0.0)
+
+
+@jitable
+def pack_charge_limit_A(ocv, r_ohm, fc, n_s, n_p, i_charge_cell_A, u_max_cell_V):
+    """I_min <= 0: the charge current limit (cell current times the BMS factor ``fc``, cell voltage)."""
+    return np.minimum(np.maximum(-fc * i_charge_cell_A * n_p, (ocv - u_max_cell_V * n_s) / r_ohm), 0.0)
 
 
 @jitable

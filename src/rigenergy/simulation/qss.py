@@ -308,6 +308,7 @@ def _soc_fixed_point(st: _State, battery_temperature_C, soc0_pct, soc_tol_pct, m
     p_bat_all = p_guess
     any_regen = bool(np.any(p_bat_all < 0.0))
     limited = False  # whether a previous pass changed the torques in place
+    i_min = None
     for iterations in range(1, max_soc_iterations + 1):
         if np.max(soc) < soc_max_regen:
             allow_all = True
@@ -320,8 +321,9 @@ def _soc_fixed_point(st: _State, battery_temperature_C, soc0_pct, soc_tol_pct, m
             p_bat = _electrical(st, _regen_lo(st, allow_regen if not allow_all else True))
         ocv = bat.ocv_V(b, soc)
         rr = resistance(soc)
+        i_min = None  # this pass's charge limit, where regeneration is checked
         if (p_bat is not p_bat_all or any_regen) and np.any(p_bat < 0.0):
-            i_min, _ = bat.current_limits_A(b, ocv, rr, soc, temp)  # with the BMS's derating
+            i_min = bat.charge_limit_A(b, ocv, rr, soc, temp)  # with the BMS's derating
             p_min = bat.power_at_current_W(ocv, rr, i_min)
             over = p_bat < p_min - 1e-9
             if np.any(over):
@@ -334,12 +336,15 @@ def _soc_fixed_point(st: _State, battery_temperature_C, soc0_pct, soc_tol_pct, m
         if change < soc_tol_pct:
             break
         soc = soc_new
+        i_min = None  # (evaluated at the previous iterate)
     # `soc` is the iterate OCV and R were evaluated at; coulomb counting of the resulting current
     # differs from it by less than soc_tol_pct (each pass contracts the change about 150-fold)
     st.iterations, st.soc, st.p_bat, st.ocv, st.rr, st.current = iterations, soc, p_bat, ocv, rr, current
     st.u = bat.terminal_voltage_V(ocv, rr, current)
     st.soc_end = bat.soc_after_pct(soc0, current, dt, b.capacity_Ah)  # coulomb count of the final current
-    st.i_lo, st.i_hi = bat.current_limits_A(b, ocv, rr, soc, temp)
+    # the pack's limits at `soc` (:func:`battery.current_limits_A`; the last pass's charge limit reused)
+    st.i_lo = bat.charge_limit_A(b, ocv, rr, soc, temp) if i_min is None else i_min
+    st.i_hi = bat.discharge_limit_A(b, ocv, rr, soc, temp)
 
 
 def _forward_accounting(st: _State) -> None:

@@ -149,6 +149,16 @@ def _limits_at(soc, ocv, rr, p, bt, has_bms_soc):
 
 
 @numba.njit(cache=True, inline="always")
+def _charge_limit_at(soc, ocv, rr, p, bt, has_bms_soc):
+    """I_min of :func:`_limits_at` alone."""
+    fc = p[P_FC_TEMPERATURE]
+    if has_bms_soc:
+        fc, _ = bat.bms_soc_factors(fc, 1.0, soc, bt[4], bt[5], bt[6])
+    return bat.pack_charge_limit_A(ocv, rr, fc, p[P_N_SERIES], p[P_N_PARALLEL], p[P_I_CHARGE_CELL_A],
+                                   p[P_U_MAX_CELL_V])
+
+
+@numba.njit(cache=True, inline="always")
 def _motor_torques(p, shares, scr, allow, locked, mt):
     """Every branch's motor torque within its lower limit (envelope; no regeneration through an
     open converter or where it is not allowed) and its powers; returns the battery power."""
@@ -283,7 +293,7 @@ def run_row(r, p, shares, v_c, a_c, g_c, dt, bt, has_bms_soc, tc, mt, slot, forw
         allow = soc < p[P_SOC_REGEN_MAX_PCT] or not moving
         p_bat = _motor_torques(p, shares, scr, allow, locked, mt)
         if p_bat < 0.0:
-            i_min, _ = _limits_at(soc, ocv, rr, p, bt, has_bms_soc)
+            i_min = _charge_limit_at(soc, ocv, rr, p, bt, has_bms_soc)
             p_min = bat.power_at_current_W(ocv, rr, i_min)
             if p_bat < p_min - 1e-9:  # regeneration beyond what the pack accepts
                 p_bat = _limit_regen(p, shares, scr, p_min, mt)
