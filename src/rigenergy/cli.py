@@ -14,7 +14,7 @@ def _cmd_simulate(args) -> int:
     from rigenergy.simulation.run import simulate_files
 
     summary, frame = simulate_files(args.vehicle, args.cycle, args.mode, trace={"accept_miss": args.accept_trace_miss},
-                                    series=bool(args.out))
+                                    series=bool(args.out), engine=args.engine)
     if "trace_miss" in summary:
         print(f"rigenergy: warning: trace miss accepted: {summary['trace_miss']['message']}", file=sys.stderr)
     if args.out:
@@ -270,6 +270,9 @@ def build_parser(stage_commands: bool = True) -> argparse.ArgumentParser:
     s.add_argument("--cycle", required=True, help="drive cycle (YAML segments/route or CSV)")
     s.add_argument("--mode", choices=["qss", "dynamic"], default="qss", help="quasi-static (backward) or dynamic (forward)")
     s.add_argument("--out", help="write the time series to this CSV (or .parquet) file")
+    s.add_argument("--engine", choices=["numpy", "compiled"], default="numpy",
+                   help="QSS engine: numpy (default; numba is not loaded) or compiled (numba, one exact SOC pass; "
+                        "pays off when iterating in one process; docs/model.md)")
     s.add_argument("--accept-trace-miss", action="store_true",
                    help="accept a drive the powertrain cannot follow and report the shortfall under `trace_miss` "
                         "(default: refuse it, exit 2; tolerances in docs/reliability.md)")

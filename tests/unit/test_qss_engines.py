@@ -175,3 +175,17 @@ def test_engine_is_chosen_by_argument_only(boomer, slope_route):
     # the default stays the numpy engine even with the kernel module loaded
     import rigenergy.simulation.qss_kernel  # noqa: F401
     assert "engine" not in simulate_qss(boomer, slope_route).meta
+
+
+def test_simulate_files_passes_the_engine(vehicles_dir, cycles_dir):
+    """The command line's path (`rigenergy simulate --engine compiled`): the same summary to within
+    the numpy engine's SOC tolerance."""
+    from rigenergy.simulation.run import simulate_files
+
+    a, _ = simulate_files(vehicles_dir / "boomer.yaml", cycles_dir / "slope_route.yaml", series=False)
+    b, _ = simulate_files(vehicles_dir / "boomer.yaml", cycles_dir / "slope_route.yaml", series=False,
+                          engine="compiled")
+    assert a.keys() == b.keys()
+    assert b["battery_energy_kWh"] == pytest.approx(a["battery_energy_kWh"], rel=1e-6)
+    assert b["battery_energy_kWh"] != a["battery_energy_kWh"]  # the engine was switched
+    assert b["soc_end_pct"] == pytest.approx(a["soc_end_pct"], abs=1e-4)

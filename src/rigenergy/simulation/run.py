@@ -27,13 +27,14 @@ def simulate(vehicle: Vehicle, cycle: Cycle, mode: str = "qss", **options):
 
 
 def simulate_files(vehicle_path: str | Path, cycle_path: str | Path, mode: str = "qss", patch=None,
-                   trace: TracePolicy | dict | None = None, series: bool = True):
+                   trace: TracePolicy | dict | None = None, series: bool = True, engine: str = "numpy"):
     """Load, simulate, check the trace, summarise: returns (summary dict, time-series DataFrame, or
     None with ``series=False``: then pandas is not imported).
 
     ``patch``: a model patch of the discrepancy stage (results/discrepancy/model_patch.yaml,
     :mod:`rigenergy.parameters.patch`) whose named effects are added to the vehicle; the summary
     then records it under ``model_patch``.
+    ``engine``: the QSS engine (:func:`rigenergy.simulation.qss.simulate_qss`; the dynamic mode has one).
     ``trace``: the trace-miss policy (:mod:`rigenergy.simulation.trace`; a mapping as config
     ``trace``); by default a drive the powertrain cannot follow raises
     :class:`~rigenergy.errors.TraceMissError`; an accepted miss is reported as ``trace_miss``.
@@ -43,7 +44,7 @@ def simulate_files(vehicle_path: str | Path, cycle_path: str | Path, mode: str =
     if patch:
         vehicle = apply_patch(vehicle, patch)
     cycle = load_cycle(cycle_path)
-    result = simulate(vehicle, cycle, mode)
+    result = simulate(vehicle, cycle, mode, **({"engine": engine} if mode == "qss" else {}))
     miss = check_trace(result, policy)
     summary = summarise(result)
     if miss is not None:
