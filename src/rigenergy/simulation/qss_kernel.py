@@ -41,7 +41,14 @@ PARAMS = ("mass_kg", "rolling_resistance", "air_density_kgm3", "frontal_area_m2"
           "soc_regen_max_pct", "fc_temperature", "fd_temperature", "i_discharge_cell_A", "i_charge_cell_A",
           "u_min_cell_V", "u_max_cell_V")
 _P = {name: i for i, name in enumerate(PARAMS)}
-globals().update({f"P_{name.upper()}": i for name, i in _P.items()})
+# the column numbers as module constants (numba reads them as compile-time constants)
+(P_MASS_KG, P_ROLLING_RESISTANCE, P_AIR_DENSITY_KGM3, P_FRONTAL_AREA_M2, P_DRAG_COEFFICIENT, P_GRAVITY_MPS2,
+ P_WHEEL_RADIUS_M, P_WHEEL_EQUIVALENT_MASS_KG, P_N_STAGES, P_S1_RATIO, P_S1_ETA, P_S1_IDLE_A, P_S1_IDLE_B,
+ P_S2_RATIO, P_S2_ETA, P_S2_IDLE_A, P_S2_IDLE_B, P_BRANCH_RATIO, P_HAS_TC, P_ENGAGE_MPS, P_TC_RHO_D5,
+ P_J_MOTOR_SIDE_KGM2, P_CENTRAL, P_COULOMB_NM, P_VISCOUS_NMS, P_T_MAX_NM, P_P_MAX_W, P_W_MAX_RADPS, P_KC, P_KI,
+ P_KW, P_C0, P_ETA_INV, P_P_AUX_BAT_W, P_N_SERIES, P_N_PARALLEL, P_R_FACTOR, P_CAPACITY_AH, P_SOC0_PCT,
+ P_SOC_REGEN_MAX_PCT, P_FC_TEMPERATURE, P_FD_TEMPERATURE, P_I_DISCHARGE_CELL_A, P_I_CHARGE_CELL_A, P_U_MIN_CELL_V,
+ P_U_MAX_CELL_V) = range(len(PARAMS))
 
 # the series the kernel writes (the others are cycle-level or constant and made by the caller)
 SERIES = ("wheel_power_W", "brake_power_W", "inertia_power_W", "wheel_inertia_power_W", "aerodynamic_power_W",
@@ -52,7 +59,12 @@ SERIES = ("wheel_power_W", "brake_power_W", "inertia_power_W", "wheel_inertia_po
           "motor_electrical_power_W", "motor_mech_power_W", "lockup_engaged", "motor_torque_exceeded",
           "battery_current_exceeded")
 _S = {name: i for i, name in enumerate(SERIES)}
-globals().update({f"S_{name.upper()}": i for name, i in _S.items()})
+(S_WHEEL_POWER_W, S_BRAKE_POWER_W, S_INERTIA_POWER_W, S_WHEEL_INERTIA_POWER_W, S_AERODYNAMIC_POWER_W,
+ S_ROLLING_POWER_W, S_GRADE_POWER_W, S_DRIVELINE_INERTIA_POWER_W, S_LOSS_MOTOR_W, S_LOSS_INVERTER_W,
+ S_LOSS_TRANSMISSION_FRICTION_W, S_LOSS_TORQUE_CONVERTER_W, S_LOSS_STAGE1_W, S_LOSS_STAGE2_W, S_LOSS_BATTERY_W,
+ S_BATTERY_INTERNAL_POWER_W, S_BATTERY_POWER_W, S_BATTERY_CURRENT_A, S_BATTERY_VOLTAGE_V, S_BATTERY_OCV_V,
+ S_SOC_PCT, S_SOC_END_PCT, S_MOTOR_SPEED_RADPS, S_MOTOR_TORQUE_NM, S_MOTOR_ELECTRICAL_POWER_W, S_MOTOR_MECH_POWER_W,
+ S_LOCKUP_ENGAGED, S_MOTOR_TORQUE_EXCEEDED, S_BATTERY_CURRENT_EXCEEDED) = range(len(SERIES))
 
 # per-branch scratch fields (one sample)
 F_P_T, F_W_M, F_T_INERTIA, F_T_FRIC, F_T_MOTOR, F_T_LIMIT, F_T_USED, F_P_E, F_P_DC, F_W_IN1, F_W_IN2 = range(11)
@@ -271,6 +283,7 @@ def run_row(r, p, shares, v_c, a_c, g_c, dt, bt, has_bms_soc, tc, mt, slot, forw
     charge = 0.0
     soc0 = p[P_SOC0_PCT]
     cap = p[P_CAPACITY_AH]
+    soc = bat.coulomb_count_pct(soc0, charge, cap)
     for k in range(v_c.shape[0]):
         v = v_c[k]
         acc = a_c[k]
@@ -287,8 +300,7 @@ def run_row(r, p, shares, v_c, a_c, g_c, dt, bt, has_bms_soc, tc, mt, slot, forw
             locked = v >= p[P_ENGAGE_MPS]
         for ib in range(shares.shape[0]):
             _backward_branch(p, shares[ib], scr[ib], v, acc, moving, locked, p_wheel, w_wheel, tc)
-        # the battery at the SOC of the sample's start (coulomb count of the currents before it)
-        soc = bat.coulomb_count_pct(soc0, charge, cap)
+        # the battery at the SOC of the sample's start (`soc`: coulomb count of the currents before it)
         ocv, rr = _battery_at(soc, p, bt)
         allow = soc < p[P_SOC_REGEN_MAX_PCT] or not moving
         p_bat = _motor_torques(p, shares, scr, allow, locked, mt)
@@ -305,6 +317,7 @@ def run_row(r, p, shares, v_c, a_c, g_c, dt, bt, has_bms_soc, tc, mt, slot, forw
             return
         cur = bat.current_at_discriminant_A(p_bat, ocv, disc)
         charge = charge + cur * dt[k]
+        soc_end = bat.coulomb_count_pct(soc0, charge, cap)
         if slot[S_BATTERY_CURRENT_EXCEEDED] >= 0:
             i_lo, i_hi = _limits_at(soc, ocv, rr, p, bt, has_bms_soc)
             out[slot[S_BATTERY_CURRENT_EXCEEDED], r, k] = 1.0 if (cur > i_hi + 1e-9 or cur < i_lo - 1e-9) else 0.0
@@ -321,9 +334,10 @@ def run_row(r, p, shares, v_c, a_c, g_c, dt, bt, has_bms_soc, tc, mt, slot, forw
         _put(out, slot, S_BATTERY_VOLTAGE_V, r, k, bat.terminal_voltage_V(ocv, rr, cur))
         _put(out, slot, S_BATTERY_OCV_V, r, k, ocv)
         _put(out, slot, S_SOC_PCT, r, k, soc)
-        _put(out, slot, S_SOC_END_PCT, r, k, bat.coulomb_count_pct(soc0, charge, cap))
+        _put(out, slot, S_SOC_END_PCT, r, k, soc_end)
         if forward:
             _forward(p, shares, scr, out, slot, r, k, v, moving, locked, p_wheel)
+        soc = soc_end
     status[0] = 0
 
 
