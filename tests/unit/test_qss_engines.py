@@ -72,6 +72,19 @@ def test_compiled_agrees_on_the_other_configurations(boomer, slope_route, conf):
     assert_engines_agree(a, b)
 
 
+def test_compiled_agrees_with_a_tabulated_motor_map(boomer, slope_route, tmp_path):
+    """A motor from a CSV efficiency table (written here from the boomer's loss model): the
+    kernel's bilinear lookup against the numpy engine's."""
+    from rigenergy.components.motor import EfficiencyMap
+
+    path = tmp_path / "map.csv"
+    EfficiencyMap.from_motor(boomer.motor).to_frame(n_speed=13, n_torque=17).to_csv(path, index=False)
+    mapped = with_values(boomer, {"motor.efficiency_map_file": path, "motor.loss_model": None})
+    a, b = both(mapped, slope_route)
+    assert b.meta["motor_map"].table_loss_W is not None
+    assert_engines_agree(a, b)
+
+
 def test_compiled_batch_equals_its_single_runs_and_the_numpy_batch(boomer, boomer_ramp):
     c1 = boomer_ramp.resampled(1.0)
     vals = {"mass_kg": np.array([11000.0, 12500.0, 14000.0]), "aux_power_W": np.array([3000.0, 6000.0, 9000.0]),
@@ -189,3 +202,12 @@ def test_simulate_files_passes_the_engine(vehicles_dir, cycles_dir):
     assert b["battery_energy_kWh"] == pytest.approx(a["battery_energy_kWh"], rel=1e-6)
     assert b["battery_energy_kWh"] != a["battery_energy_kWh"]  # the engine was switched
     assert b["soc_end_pct"] == pytest.approx(a["soc_end_pct"], abs=1e-4)
+
+
+def test_compiled_batch_with_an_initial_soc_per_row(boomer, slope_route):
+    vb, n = batched(boomer, {"mass_kg": np.array([11000.0, 12000.0, 13000.0])})
+    soc0 = np.array([[40.0], [70.0], [96.0]])
+    a = simulate_qss(vb, slope_route, soc0_pct=soc0, **TIGHT)
+    b = simulate_qss(vb, slope_route, soc0_pct=soc0, engine="compiled")
+    np.testing.assert_allclose(b.series["soc_pct"][:, 0], soc0[:, 0])
+    assert_engines_agree(a, b)
