@@ -27,8 +27,8 @@ def main() -> list[dict]:
 
     entry = {e.id: e for e in read_manifest(ROOT / "data/raw", ROOT / "config/vehicles")}["tv-track-01"]
     table, _ = clean_log(read_log(entry.file), entry.vehicle, IngestSettings())
-    data = [transmission_data(table, entry.vehicle, entry.id)]
     st = EstimationSettings()
+    data = [transmission_data(table, entry.vehicle, entry.id, st.min_interval_samples, st.closing_samples)]
     problem = TransmissionProblem(data, entry.vehicle, st.substeps)
     problem.evaluate([[1.0, 10.0, 0.05]])  # compile (or load the numba cache) outside the timings
     rows = []

@@ -104,7 +104,10 @@ estimation:
     ftol: 1.0e-12
     step: 1.0e-4                # finite-difference step in bound-normalised coordinates
   hybrid_ga: {pop_size: 20, n_gen: 8, seed: 20220601, crossover_prob: 0.9, crossover_eta: 15.0, mutation_eta: 20.0}
-  substeps: 20                  # integration substeps per 100 ms sample (5 ms)
+  substeps: 10                  # integration substeps per 100 ms sample (10 ms Heun steps)
+  integrator: heun              # heun (second order, trapezoid sample means) or euler (left sums; the discrepancy's)
+  matched_start: true           # each open interval starts where its simulated first-sample mean is the measured one
+  closing_samples: 2            # the last 2 samples of every open interval are not compared (clutch closing inside them)
   min_interval_samples: 5       # shorter open-clutch intervals are not used
   map_points: 31                # objective map resolution per axis
   jackknife_groups: 8           # model error: delete-one-group jackknife over 8 groups of open-clutch intervals

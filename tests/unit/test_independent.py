@@ -52,8 +52,9 @@ def test_estimation_on_variant_logs_recovers_and_covers(tmp_path):
     make_variant_logs(VariantTruth(inertia_kgm2=1.1, coulomb_friction_Nm=6.0, viscous_friction_Nms=0.07), 12, tmp_path,
                       logs=("va-deep",), vehicles_dir=VEH)
     e = read_manifest(tmp_path, VEH)[0]
-    d = transmission_data(clean_log(read_log(e.file), e.vehicle)[0], e.vehicle, e.id)
-    r = estimate_transmission([d], e.vehicle, EstimationSettings(methods=("slsqp",), map_points=3))
+    st = EstimationSettings(methods=("slsqp",), map_points=3)
+    d = transmission_data(clean_log(read_log(e.file), e.vehicle)[0], e.vehicle, e.id, closing_samples=st.closing_samples)
+    r = estimate_transmission([d], e.vehicle, st)
     assert abs(r["estimate"]["inertia_kgm2"] / 1.1 - 1) < 0.10
     for k in ("coulomb_friction_Nm", "viscous_friction_Nms_per_rad"):
         assert abs(r["estimate"][k] / truth[k] - 1) < 0.25
@@ -93,7 +94,9 @@ def test_coverage_evaluation_writes_its_documented_keys(tmp_path):
     case = out["cases"][0]
     for i, (k, p) in enumerate(rig["parameters"].items()):
         assert set(p) == {"cases", "covered", "coverage_pct", "mean_error", "mean_abs_error", "max_abs_error",
-                          "mean_half_width"}
+                          "within_10_pct", "within_25_pct", "mean_half_width"}
+        err = abs(case["estimate"][k] / case["truth"][k] - 1)
+        assert (p["within_10_pct"], p["within_25_pct"]) == (int(err <= 0.10), int(err <= 0.25))
         lo, hi = out["ranges"][k]
         assert lo <= case["truth"][k] <= hi
         hw = case["half_width_95"][out["model_error"]][i]

@@ -179,7 +179,10 @@ properties:
           maxiter: {type: integer, minimum: 1}
           ftol: {type: number, exclusiveMinimum: 0}
           step: {type: number, exclusiveMinimum: 0}
-      substeps: {type: integer, minimum: 1}
+      substeps: {type: integer, minimum: 1, description: "integration substeps per 100 ms sample"}
+      integrator: {enum: [euler, heun], default: heun, description: "pump-speed integrator: heun (trapezoid sample means) or euler (left sums)"}
+      matched_start: {type: boolean, default: true, description: "each open interval starts where its simulated first-sample mean is the measured one"}
+      closing_samples: {type: integer, minimum: 0, default: 2, description: "last samples of every open interval left out (the clutch closes inside them)"}
       min_interval_samples: {type: integer, minimum: 2}
       map_points: {type: integer, minimum: 3}
       jackknife_groups: {type: integer, minimum: 0, description: "groups of open-clutch intervals of the jackknife (model-error uncertainty)"}

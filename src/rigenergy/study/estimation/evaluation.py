@@ -80,7 +80,7 @@ def run_case(rig: str, truth, seed: int, cs: CoverageSettings, st: EstimationSet
                else _variant_log(truth, seed, vehicles_dir, tmp))
         e = read_manifest(raw, vehicles_dir)[0]
         table, _ = clean_log(read_log(e.file), e.vehicle)
-        data = transmission_data(table, e.vehicle, e.id, st.min_interval_samples)
+        data = transmission_data(table, e.vehicle, e.id, st.min_interval_samples, st.closing_samples)
     r = estimate_transmission([data], e.vehicle, st, maps=False)
     est = np.array([r["estimate"][k] for k in PARAMETERS])
     truth = np.asarray(truth, dtype=float)
@@ -105,8 +105,9 @@ def cases(cs: CoverageSettings) -> list[tuple[str, np.ndarray, int]]:
 
 def summarise(rows: list[dict], method: str) -> dict:
     """Per parameter over ``rows`` (one rig): cases, covered, coverage_pct, mean_error (signed,
-    relative to the truth), mean_abs_error and max_abs_error (relative), mean_half_width (relative
-    to the truth) for the intervals of ``method``."""
+    relative to the truth), mean_abs_error and max_abs_error (relative), within_10_pct and
+    within_25_pct (cases whose |error| is at most 10 % / 25 % of the truth: issue 13's recovery
+    goals), mean_half_width (relative to the truth) for the intervals of ``method``."""
     out = {}
     for i, k in enumerate(PARAMETERS):
         t = np.array([r["truth"][k] for r in rows])
@@ -116,7 +117,8 @@ def summarise(rows: list[dict], method: str) -> dict:
         rel = (x - t) / t
         out[k] = {"cases": len(rows), "covered": int(cov), "coverage_pct": 100.0 * cov / max(len(rows), 1),
                   "mean_error": float(np.mean(rel)), "mean_abs_error": float(np.mean(np.abs(rel))),
-                  "max_abs_error": float(np.max(np.abs(rel))), "mean_half_width": float(np.nanmean(h / t))}
+                  "max_abs_error": float(np.max(np.abs(rel))), "within_10_pct": int(np.sum(np.abs(rel) <= 0.10)),
+                  "within_25_pct": int(np.sum(np.abs(rel) <= 0.25)), "mean_half_width": float(np.nanmean(h / t))}
     return out
 
 

@@ -31,6 +31,8 @@ class SLSQPSettings:
     step: float = 1e-4  # finite-difference step in bound-normalised coordinates
 
 
+#: The pump-speed integrators (:mod:`rigenergy.study.estimation.kernel`).
+INTEGRATORS = ("euler", "heun")
 #: The methods :func:`estimate_transmission` compares (hybrid = a small GA, then SLSQP).
 METHODS = ("ga", "slsqp", "hybrid")
 #: Keys of config['estimation'] that choose the logs or the coverage evaluation, not how they are
@@ -46,7 +48,10 @@ class EstimationSettings:
     ga: GASettings = field(default_factory=GASettings)
     slsqp: SLSQPSettings = field(default_factory=SLSQPSettings)
     hybrid_ga: GASettings = field(default_factory=lambda: GASettings(pop_size=20, n_gen=8))
-    substeps: int = 20
+    substeps: int = 10  # integration substeps per 100 ms sample (kernel)
+    integrator: str = "heun"  # "heun" (trapezoid sample means) or "euler" (left sums; before issue 13's fix)
+    matched_start: bool = True  # each interval starts where its simulated first-sample mean is the measured one
+    closing_samples: int = 2  # the last samples of every open interval left out (transmission_data)
     min_interval_samples: int = 5
     map_points: int = 31
     methods: tuple = METHODS
@@ -90,9 +95,18 @@ class EstimationSettings:
         if model_error not in MODEL_ERROR_METHODS:
             raise ConfigError(where, f"unknown model_error {model_error!r}; allowed: {', '.join(MODEL_ERROR_METHODS)}",
                               key="model_error")
+        integrator = d.get("integrator", cls.integrator)
+        if integrator not in INTEGRATORS:
+            raise ConfigError(where, f"unknown integrator {integrator!r}; allowed: {', '.join(INTEGRATORS)}",
+                              key="integrator")
+        closing = d.get("closing_samples", cls.closing_samples)
+        if not isinstance(closing, int) or isinstance(closing, bool) or closing < 0:
+            raise ConfigError(where, f"expected a whole number >= 0, got {closing!r}", key="closing_samples")
         return cls(bounds=bounds, ga=GASettings(**d.get("ga", {})), slsqp=SLSQPSettings(**sl),
                    hybrid_ga=GASettings(**d.get("hybrid_ga", {"pop_size": 20, "n_gen": 8})),
-                   substeps=d.get("substeps", 20), min_interval_samples=d.get("min_interval_samples", 5),
+                   substeps=int(d.get("substeps", cls.substeps)), integrator=integrator,
+                   matched_start=bool(d.get("matched_start", cls.matched_start)),
+                   closing_samples=closing, min_interval_samples=d.get("min_interval_samples", 5),
                    map_points=d.get("map_points", 31), methods=methods,
                    jackknife_groups=d.get("jackknife_groups", 8), jackknife_refits=bool(d.get("jackknife_refits", False)),
                    model_error=model_error)

@@ -49,8 +49,8 @@ def estimation_stage(fit_tables: dict, validate_tables: dict, vehicle_path, sett
 
     vehicle = load_vehicle(vehicle_path)
     st = EstimationSettings.from_mapping(settings)
-    fit = [transmission_data(pd.read_parquet(p), vehicle, lid, st.min_interval_samples) for lid, p in fit_tables.items()]
-    val = [transmission_data(pd.read_parquet(p), vehicle, lid, st.min_interval_samples)
+    fit = [transmission_data(pd.read_parquet(p), vehicle, lid, st.min_interval_samples, st.closing_samples) for lid, p in fit_tables.items()]
+    val = [transmission_data(pd.read_parquet(p), vehicle, lid, st.min_interval_samples, st.closing_samples)
            for lid, p in validate_tables.items()]
     report = estimate_transmission(fit, vehicle, st, val)
     clean, timings = _strip_times(report)
@@ -58,7 +58,7 @@ def estimation_stage(fit_tables: dict, validate_tables: dict, vehicle_path, sett
     write_json(out_timings, timings)
     save_figure(convergence_figure(report), figures["convergence"])
     save_figure(objective_map_figure(report), figures["map"])
-    problem = TransmissionProblem(fit[:1], vehicle, st.substeps)
+    problem = TransmissionProblem.for_settings(fit[:1], vehicle, st)
     nominal = [report["nominal"][k] for k in PARAMETERS]
     estimate = [report["estimate"][k] for k in PARAMETERS]
     sim = problem.simulate(np.array([nominal, estimate]))[0]
@@ -82,7 +82,7 @@ def estimate_from_raw(raw_dir, log_id: str, method: str, out_dir, config_path="c
     entry = entries[log_id]
     table, _ = clean_log(read_log(entry.file), entry.vehicle, IngestSettings.from_mapping(cfg.get("ingest")))
     st = EstimationSettings.from_mapping(cfg.get("estimation"))
-    data = [transmission_data(table, entry.vehicle, log_id, st.min_interval_samples)]
+    data = [transmission_data(table, entry.vehicle, log_id, st.min_interval_samples, st.closing_samples)]
     report = estimate_transmission(data, entry.vehicle, st, methods=(method,), maps=False)  # no map is written
     run = report["runs"][0] if method != "slsqp" else min(report["runs"], key=lambda r: r["objective"])
     out = {"log": log_id, "method": report["best_method"], "n_samples": report["n_samples"],

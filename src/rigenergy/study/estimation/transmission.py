@@ -21,9 +21,12 @@ speed-proportional shift of the converter's equilibrium, so a log with launches 
 over a range of pump speeds separates them (the objective's curvature -- the Gauss-Newton
 Hessian -- gives each parameter's standard error and their correlation).
 
-The model is integrated with 20 substeps (5 ms) per 100 ms sample and compared as 100 ms means, like
-the logger's samples; each open interval starts from the measured speed of its first sample.
-The objective is the mean squared speed error in (rad/s)^2 over the open samples.
+The model (:mod:`rigenergy.study.estimation.kernel`) is integrated with the settings' integrator
+(Heun, 10 steps of 10 ms per 100 ms sample) and compared as 100 ms means, like the logger's
+samples; each open interval starts where its simulated first-sample mean is the measured one, and
+the last ``closing_samples`` (2) of every interval are left out (:func:`transmission_data`): the
+fix of issue 13's nu bias, measured in docs/validation.md. The objective is the mean squared speed
+error in (rad/s)^2 over the compared samples.
 """
 
 from __future__ import annotations
@@ -31,7 +34,6 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass, replace
 
-import numba
 import numpy as np
 
 from rigenergy.units import KMH, RPM_TO_RADPS
@@ -39,15 +41,13 @@ from rigenergy.components import torque_converter as tcm
 from rigenergy.components.driveline import topology
 from rigenergy.errors import RigenergyError
 from rigenergy.parameters.vehicle import Vehicle
-from rigenergy.numerics import jit
 from rigenergy.numerics.grid import local_minima_mask
-from rigenergy.study.estimation.settings import PARAMETERS, EstimationSettings, GASettings, SLSQPSettings
+from rigenergy.study.estimation.kernel import simulate as _simulate
+from rigenergy.study.estimation.settings import (INTEGRATORS, PARAMETERS, EstimationSettings, GASettings,  # noqa: F401
+                                                 SLSQPSettings)
 from rigenergy.study.estimation.uncertainty import (interval_labels, lag1_autocorrelation,  # noqa: F401 (API)
                                                     model_error, speed_noise_radps)
 from rigenergy.progress import progress
-
-jit.register()  # the kernel below calls component functions compiled (numerics.jit)
-
 
 
 class EstimationError(RigenergyError):
@@ -100,8 +100,16 @@ def runs(mask: np.ndarray, min_length: int, breaks: np.ndarray | None = None, lo
     return np.asarray(starts, dtype=np.int64), np.asarray(lengths, dtype=np.int64)
 
 
-def transmission_data(table, vehicle: Vehicle, log_id: str = "", min_samples: int = 5) -> TransmissionData:
-    """Open-clutch intervals from a cleaned log table (uniform grid, ``segment`` column optional)."""
+def transmission_data(table, vehicle: Vehicle, log_id: str = "", min_samples: int = 5,
+                      closing_samples: int = 0) -> TransmissionData:
+    """Open-clutch intervals from a cleaned log table (uniform grid, ``segment`` column optional):
+    the runs of at least ``min_samples`` open, usable samples, each without its last
+    ``closing_samples`` (the estimation's 2, :data:`EstimationSettings.closing_samples`): the
+    sample in which the clutch closes is a mix of the open pump speed and the turbine speed at an
+    unknown instant (one unknown per sample, so it carries nothing on J, T_c, nu once that instant
+    is free), and the ingest's grid can flag the closing one sample late (the clutch flag is held
+    from the row at or before each grid time, the speed interpolated: a dropped row or a few ms of
+    timestamp jitter at the closing leave an already locked speed under an open flag)."""
     t = table["time_s"].to_numpy(float)
     dt = float(np.median(np.diff(t)))
     lock = table["lockup_clutch"].to_numpy(float)
@@ -113,22 +121,12 @@ def transmission_data(table, vehicle: Vehicle, log_id: str = "", min_samples: in
     seg = table["segment"].to_numpy() if "segment" in table else np.zeros(len(t), dtype=int)
     brk = np.ones(len(t), dtype=bool)  # a new interval starts where the previous sample is not usable
     brk[1:] = ~open_[:-1] | (seg[1:] != seg[:-1]) | (np.diff(t) > 1.5 * dt)
-    starts, lengths = runs(open_, max(min_samples, 2), brk)
+    c = max(int(closing_samples), 0)
+    starts, lengths = runs(open_, max(min_samples, 2) + c, brk)
+    lengths = lengths - c
     return TransmissionData(log_id, t, table["motor_torque_Nm"].to_numpy(float), w_turbine,
                             table["motor_speed_rpm"].to_numpy(float) * RPM_TO_RADPS,
                             starts, lengths, dt)
-
-
-@numba.njit(cache=True, inline="always")
-def _substep(w, h_j, tc, nu, torque, w_t, xi_uniform, rho_d5):
-    """One explicit-Euler substep of the pump speed (open converter, friction, inertia);
-    ``h_j`` = substep / (J + J_rotor), divided once per parameter row, not per substep."""
-    t_pump = tcm.pump_torque_uniform_Nm(w, w_t, xi_uniform, rho_d5)
-    t_fric = tc + nu * w if w > 0.0 else 0.0
-    w = w + h_j * (torque - t_fric - t_pump)
-    if w < 0.0:
-        w = 0.0
-    return w
 
 
 def turbine_radps(table, vehicle: Vehicle) -> np.ndarray:
@@ -142,79 +140,22 @@ def turbine_radps(table, vehicle: Vehicle) -> np.ndarray:
     return wheel
 
 
-@numba.njit(parallel=True, cache=True)
-def _simulate(P, rotor_j, torque, w_t, w0, starts, lengths, n_sub, dt, xi_uniform, rho_d5, measured, out):
-    """Pump speed as 100 ms means for every parameter row of P = (J, T_c, nu).
-
-    ``measured`` empty: ``out`` (B, n_time) receives the simulated means. ``measured`` the motor
-    speed (rad/s): ``out`` (B, 1) receives the sum of squared errors over the objective's samples
-    (every open sample after an interval's first) -- the GA's and the maps' path: no (B, n_time)
-    array is written and masked again.
-
-    Four rows are integrated side by side in one thread (their substeps are independent chains,
-    so the processor overlaps them); each row's arithmetic is the same as alone. The last group
-    repeats its last row where fewer than four are left (the same numbers written twice).
-
-    (Tried: torque and turbine speed as lines through each sample instead of held -- J moved from
-    1.3657 to 1.3692 on tv-track-01, truth 1.35: the hold is not the cause of the bias.)"""
-    h = dt / n_sub
-    n_b = P.shape[0]
-    sse = measured.shape[0] > 0
-    for g in numba.prange((n_b + 3) // 4):
-        b0 = 4 * g
-        b1 = min(b0 + 1, n_b - 1)
-        b2 = min(b0 + 2, n_b - 1)
-        b3 = min(b0 + 3, n_b - 1)
-        ha, hb = h / (P[b0, 0] + rotor_j), h / (P[b1, 0] + rotor_j)
-        hc, hd = h / (P[b2, 0] + rotor_j), h / (P[b3, 0] + rotor_j)
-        ea = 0.0
-        eb = 0.0
-        ec = 0.0
-        ed = 0.0
-        for s in range(starts.shape[0]):
-            wa = max(w0[s], 0.0)  # measured speeds can be slightly negative (noise): the pump does not turn back
-            wb = wa
-            wc = wa
-            wd = wa
-            for k in range(starts[s], starts[s] + lengths[s]):
-                acc_a = 0.0
-                acc_b = 0.0
-                acc_c = 0.0
-                acc_d = 0.0
-                tq = torque[k]
-                wt = max(w_t[k], 0.0)
-                for _ in range(n_sub):
-                    acc_a += wa
-                    acc_b += wb
-                    acc_c += wc
-                    acc_d += wd
-                    wa = _substep(wa, ha, P[b0, 1], P[b0, 2], tq, wt, xi_uniform, rho_d5)
-                    wb = _substep(wb, hb, P[b1, 1], P[b1, 2], tq, wt, xi_uniform, rho_d5)
-                    wc = _substep(wc, hc, P[b2, 1], P[b2, 2], tq, wt, xi_uniform, rho_d5)
-                    wd = _substep(wd, hd, P[b3, 1], P[b3, 2], tq, wt, xi_uniform, rho_d5)
-                if sse:
-                    if k > starts[s]:
-                        m = measured[k]
-                        ea += (acc_a / n_sub - m) ** 2
-                        eb += (acc_b / n_sub - m) ** 2
-                        ec += (acc_c / n_sub - m) ** 2
-                        ed += (acc_d / n_sub - m) ** 2
-                else:
-                    out[b0, k] = acc_a / n_sub
-                    out[b1, k] = acc_b / n_sub
-                    out[b2, k] = acc_c / n_sub
-                    out[b3, k] = acc_d / n_sub
-        if sse:
-            out[b0, 0] = ea
-            out[b1, 0] = eb
-            out[b2, 0] = ec
-            out[b3, 0] = ed
+#: Simulations of the first sample per interval and row for the matched start (a step, then secant
+#: steps; the mean is nearly linear in the start speed, so the third leaves round-off).
+MATCHED_START_ITERATIONS = 3
 
 
 class TransmissionProblem:
     """Objective (3.2) over one or more logs; ``evaluate`` takes a whole population at once."""
 
-    def __init__(self, data: list[TransmissionData], vehicle: Vehicle, substeps: int = 20):
+    def __init__(self, data: list[TransmissionData], vehicle: Vehicle, substeps: int = 20,
+                 integrator: str = "euler", matched_start: bool = False):
+        """``integrator`` "euler" (left-sum sample means) or "heun" (trapezoid means), ``substeps``
+        per sample; ``matched_start``: each interval starts where its simulated first-sample mean
+        is the measured one (:mod:`rigenergy.study.estimation.kernel`). The defaults are the
+        discrepancy stage's pump speed; the estimation passes its settings (:meth:`for_settings`)."""
+        if integrator not in INTEGRATORS:
+            raise EstimationError(f"unknown integrator {integrator!r}; allowed: {', '.join(INTEGRATORS)}")
         tc = vehicle.driveline.torque_converter
         if tc is None:
             raise EstimationError("transmission estimation needs a torque converter (configuration 'central')")
@@ -223,6 +164,8 @@ class TransmissionProblem:
         self.xi_uniform = tcm.uniform_capacity_table(tc.speed_ratio, tc.capacity_factor)
         self.rho_d5 = float(tcm.rho_d5(tc.fluid_density_kgm3, tc.pump_diameter_m))
         self.substeps = substeps
+        self.heun = integrator == "heun"
+        self.anchor_iterations = MATCHED_START_ITERATIONS if matched_start else 0
         self.evaluations = 0
         self.n_samples = sum(d.n_samples for d in data)
         if self.n_samples == 0:
@@ -231,10 +174,17 @@ class TransmissionProblem:
                                   "clutch open, motor torque, motor and wheel or vehicle speed logged); nothing to "
                                   "estimate the transmission from")
 
+    @classmethod
+    def for_settings(cls, data: list[TransmissionData], vehicle: Vehicle,
+                     settings: EstimationSettings) -> "TransmissionProblem":
+        """The estimation's problem: integrator, substeps and start from ``settings``."""
+        return cls(data, vehicle, settings.substeps, settings.integrator, settings.matched_start)
+
     def _run(self, d: TransmissionData, P, measured) -> np.ndarray:
         out = np.zeros((P.shape[0], 1 if measured.size else len(d.time_s)))
         _simulate(P, self.rotor_j, d.torque_Nm, d.turbine_radps, d.motor_radps[d.starts], d.starts, d.lengths,
-                  self.substeps, d.dt_s, self.xi_uniform, self.rho_d5, measured, out)
+                  self.substeps, d.dt_s, self.xi_uniform, self.rho_d5, measured, out, self.heun,
+                  self.anchor_iterations)
         return out
 
     def simulate(self, P) -> list[np.ndarray]:
@@ -435,7 +385,7 @@ def interval_jackknife(data: list[TransmissionData], vehicle: Vehicle, theta, se
             if keep:
                 sub.append(replace(d, starts=d.starts[keep], lengths=d.lengths[keep]))
         try:
-            prob = TransmissionProblem(sub, vehicle, settings.substeps)
+            prob = TransmissionProblem.for_settings(sub, vehicle, settings)
         except EstimationError:
             continue
         fits.append(fit_slsqp(prob, settings.bounds, theta, sl)["params"])
@@ -519,7 +469,7 @@ def estimate_transmission(fit: list[TransmissionData], vehicle: Vehicle, setting
     objective maps and their basin test (``maps`` of the report, [] without; about a third of the
     time of a GA+SLSQP estimate: the command ``estimate-transmission``, which writes no map, skips them)."""
     methods = settings.methods if methods is None else methods
-    problem = TransmissionProblem(list(fit), vehicle, settings.substeps)
+    problem = TransmissionProblem.for_settings(list(fit), vehicle, settings)
     nominal = [float(vehicle.driveline.transmission.inertia_kgm2), float(vehicle.driveline.transmission.coulomb_friction_Nm),
                float(vehicle.driveline.transmission.viscous_friction_Nms)]
     runs = []
@@ -555,7 +505,7 @@ def estimate_transmission(fit: list[TransmissionData], vehicle: Vehicle, setting
         _basins(mp, problem, theta, settings.bounds, pair)
     validation = []
     for d in validate:
-        vp = TransmissionProblem([d], vehicle, settings.substeps)
+        vp = TransmissionProblem.for_settings([d], vehicle, settings)
         f_est, f_nom = vp.evaluate(np.array([theta, nominal]))
         validation.append({"log": d.log_id, "objective_estimate": float(f_est), "objective_nominal": float(f_nom),
                            "rms_rpm_estimate": float(np.sqrt(f_est) / RPM_TO_RADPS), "rms_rpm_nominal": float(np.sqrt(f_nom) / RPM_TO_RADPS),
