@@ -268,7 +268,7 @@ def test_estimation_coverage_sentence_and_table(tmp_path):
     from rigenergy.report.sections import _coverage_table
 
     par = lambda covered: {"cases": 10, "covered": covered, "coverage_pct": 10.0 * covered, "mean_abs_error": 0.02,
-                           "mean_half_width": 0.05}
+                           "within_10_pct": covered - 1, "within_25_pct": covered, "mean_half_width": 0.05}
     rec = {"model_error": "max_lof_cluster", "goal_coverage_pct": 90, "seeds": 10,
            "rigs": {"own": {"coverage_pct": 100.0, "parameters": {"inertia_kgm2": par(10)}},
                     "variant": {"coverage_pct": 80.0, "parameters": {"inertia_kgm2": par(8)}}}}
@@ -278,4 +278,5 @@ def test_estimation_coverage_sentence_and_table(tmp_path):
     assert f"project's rig 100.0{NBSP}% of 10 intervals; variant rig 80.0{NBSP}% of 10 intervals (goal 90 %)" in sentence
     assert "the wider of the lack-of-fit inflation" in sentence
     assert [r[:5] for r in t["rows"]] == [["project's rig", "J", 10, 10, 1.0], ["variant rig", "J", 8, 10, 0.8]]
+    assert [r[6:8] for r in t["rows"]] == [[9, 10], [7, 8]]  # the recovery counts (within 10 % / 25 %)
     assert _coverage_table(tmp_path / "missing.json") is None

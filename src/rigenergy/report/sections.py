@@ -179,7 +179,7 @@ def _coverage_table(coverage_file) -> tuple[str, dict] | None:
     if not cov:
         return None
     rows = [[RIG_LABELS.get(rig, rig), PARAMETER_SYMBOLS.get(k, k), p["covered"], p["cases"], p["coverage_pct"] / 100.0,
-             p["mean_abs_error"], p["mean_half_width"]]
+             p["mean_abs_error"], p.get("within_10_pct"), p.get("within_25_pct"), p["mean_half_width"]]
             for rig, r in cov["rigs"].items() for k, p in r["parameters"].items()]
     said = "; ".join(f"{RIG_LABELS.get(rig, rig)} {num(r['coverage_pct'] / 100.0, 'share')} of "
                      f"{num(sum(p['cases'] for p in r['parameters'].values()), 'count')} intervals"
@@ -191,7 +191,8 @@ def _coverage_table(coverage_file) -> tuple[str, dict] | None:
     return sentence, table("estimation_coverage", "Coverage of the 95 % intervals on rig logs of drawn truth "
                            "(errors and half-widths relative to the truth)",
                            [C("Rig"), C("Parameter"), C("Covered", "count"), C("Cases", "count"),
-                            C("Coverage", "share"), C("Mean |error|", "share"), C("Mean half-width", "share")],
+                            C("Coverage", "share"), C("Mean |error|", "share"), C("Within 10 %", "count"),
+                            C("Within 25 %", "count"), C("Mean half-width", "share")],
                            rows, source="results/estimation/coverage.json")
 
 
