@@ -103,8 +103,8 @@ def runs(mask: np.ndarray, min_length: int, breaks: np.ndarray | None = None, lo
 def transmission_data(table, vehicle: Vehicle, log_id: str = "", min_samples: int = 5,
                       closing_samples: int = 0) -> TransmissionData:
     """Open-clutch intervals from a cleaned log table (uniform grid, ``segment`` column optional):
-    the runs of at least ``min_samples`` open, usable samples, each without its last
-    ``closing_samples`` (the estimation's 2, :data:`EstimationSettings.closing_samples`): the
+    the runs of open, usable samples, each without its last ``closing_samples`` (the estimation's
+    2, :data:`EstimationSettings.closing_samples`), that keep at least ``min_samples``: the
     sample in which the clutch closes is a mix of the open pump speed and the turbine speed at an
     unknown instant (one unknown per sample, so it carries nothing on J, T_c, nu once that instant
     is free), and the ingest's grid can flag the closing one sample late (the clutch flag is held
