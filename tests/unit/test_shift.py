@@ -292,3 +292,55 @@ def test_shift_section_is_absent_without_results_and_quotes_the_thesis():
 
     assert shift_section([], []) is None
     assert "cooling system and the drill" in THESIS_6_3_1 and "stochastic dynamic programming" in THESIS_6_3_3
+
+
+# ============================================================================ batch of charger ratings (sizing)
+
+def _same_result(a, b) -> None:
+    """Two ShiftResults (or ShiftInfeasibleErrors) equal to the bit."""
+    assert type(a) is type(b)
+    if isinstance(a, ShiftInfeasibleError):
+        assert (a.limit, a.period, a.time_s, str(a)) == (b.limit, b.period, b.time_s, str(b))
+        return
+    assert a.summary == b.summary and a.ageing == b.ageing and a.ledger == b.ledger and a.periods == b.periods
+    assert list(a.frame.columns) == list(b.frame.columns)
+    for col in a.frame.columns:
+        assert np.array_equal(a.frame[col].to_numpy(), b.frame[col].to_numpy()), col
+
+
+@pytest.mark.parametrize("soc0, charger_W, outcomes", [
+    (60.0, (20e3, 5e3, 60e3), ["ok", "ok", "ok"]),
+    (23.0, (0.0, 20e3, 1e3), ["SOC window", "ok", "SOC window"]),   # two fail in the drilling period
+    (21.0, (0.0, 20e3), ["SOC window", "SOC window"]),              # all fail in the tram leg
+])
+def test_a_batch_of_charger_ratings_gives_every_shift_its_own_numbers_and_errors(boomer, soc0, charger_W, outcomes):
+    """simulate_shifts = simulate_shift one by one, to the bit, also where some shifts break a limit
+    (SOC window, soc_min_pct 20 %) in a period that the others get through (then the period is redone
+    shift by shift) and where all of them do."""
+    from rigenergy.study.shift.batch import simulate_shifts
+
+    st = ShiftSettings()
+    base = _small_shift(drill_W=60e3, soc0=soc0)
+    shifts = [base.with_charger_limit(w) for w in charger_W]
+    m = machine(boomer, base, st)
+    one = []
+    for s in shifts:
+        try:
+            one.append(simulate_shift(m, s))
+        except ShiftInfeasibleError as exc:
+            one.append(exc)
+    assert [r.limit if isinstance(r, ShiftInfeasibleError) else "ok" for r in one] == outcomes
+    batch = simulate_shifts(m, shifts)
+    assert len(batch) == len(shifts)
+    for a, b in zip(batch, one):
+        _same_result(a, b)
+
+
+def test_per_state_resistance_is_the_resistance_of_each_state_alone(boomer):
+    from rigenergy.study.shift.simulate import per_state_resistance_ohm
+
+    b = boomer.battery
+    soc, temp = np.array([12.0, 50.0, 97.0]), np.array([-3.0, 24.3, 41.7])
+    got = per_state_resistance_ohm(b, soc, temp)
+    want = [float(bat.resistance_ohm(b, np.asarray(s), np.asarray(t))) for s, t in zip(soc, temp)]
+    assert got.tolist() == want

@@ -150,13 +150,14 @@ def _check_battery_temperature(m, period, times_s, temps_C) -> None:
 # ============================================================================ drilling, charging, idle
 
 def stepped_period(m: mach.Machine, period: Period, state: State, t0_s: float, charge_cmd_W=np.inf,
-                   strict: bool = True) -> tuple[dict, State, dict]:
+                   strict: bool = True, resistance=bat.resistance_ohm) -> tuple[dict, State, dict]:
     """A drill, charge or idle period in steps of ``settings.step_s`` (the last one shorter).
 
     ``state`` and ``charge_cmd_W`` (terminal charging power asked of the charger, inf = as much as it
     gives) may be arrays that broadcast: the rows are then arrays of that shape per step. Returns
     (rows: name -> list over steps, end state, checks: soc/temperature violations and peak values).
-    With ``strict`` a violated limit raises :class:`ShiftInfeasibleError`.
+    With ``strict`` a violated limit raises :class:`ShiftInfeasibleError`. ``resistance(battery, soc,
+    temperature)`` gives the pack resistance (:func:`per_state_resistance_ohm`: as each state alone).
     """
     st = m.settings
     b = m.vehicle.battery
@@ -178,7 +179,7 @@ def stepped_period(m: mach.Machine, period: Period, state: State, t0_s: float, c
     for k in range(n):
         dt = edges[k + 1] - edges[k]
         try:
-            step = _step(m, period, soc, t_b, drilling[k], charge_cmd_W, dt)
+            step = _step(m, period, soc, t_b, drilling[k], charge_cmd_W, dt, resistance)
         except BatteryLimitError as exc:
             raise ShiftInfeasibleError(period.name, t0_s + edges[k], "battery power", str(exc)) from None
         cyc, cal = mach.ageing_increments(m, step["battery_current_A"], dt, t_b, soc)
@@ -201,13 +202,24 @@ ROW_KEYS = ("time_s", "dt_s", "soc_pct", "battery_C", "motor_C", *SOURCES, *USES
             "battery_terminal_W", "charge_W", "heat_removed_W", "speed_mps")
 
 
-def _step(m: mach.Machine, period: Period, soc, t_b, drilling_W, charge_cmd_W, dt_s) -> dict:
+def per_state_resistance_ohm(battery, soc_pct, temperature_C):
+    """:func:`rigenergy.components.battery.resistance_ohm` of every state of a batch on its own (one
+    temperature each: the table collapsed at it, as a single state gets it), so that a batch of
+    shifts gives every shift the numbers it gets alone."""
+    if np.ndim(temperature_C) == 0:
+        return bat.resistance_ohm(battery, soc_pct, temperature_C)
+    soc = np.broadcast_to(soc_pct, np.shape(temperature_C))
+    return np.array([bat.resistance_ohm(battery, s, t) for s, t in zip(soc, temperature_C)])
+
+
+def _step(m: mach.Machine, period: Period, soc, t_b, drilling_W, charge_cmd_W, dt_s,
+          resistance=bat.resistance_ohm) -> dict:
     """Powers of one step from its start state (see the module text); arrays broadcast."""
     st = m.settings
     v = m.vehicle
     b = v.battery
     ocv = bat.ocv_V(b, soc)
-    r = bat.resistance_ohm(b, soc, t_b)
+    r = resistance(b, soc, t_b)
     q_removed, cooling = mach.cooling_W(m, t_b)
     aux = np.broadcast_to(np.asarray(v.aux_power_W, dtype=float), np.shape(soc))
     bus = auxiliary_battery_power_W(aux + cooling, v.dcdc_efficiency)
@@ -267,21 +279,38 @@ def simulate_shift(m: mach.Machine, shift: Shift, charge_cmd_W: dict | None = No
         start = state
         if p.kind == "tram":
             rows, state = tram(m, p, state, t, strict)
-            cyc, cal = mach.ageing_increments(m, rows["battery_current_A"], rows["dt_s"], rows["battery_C"],
-                                              rows["soc_pct"])
-            v_cyc, v_cal = float(np.sum(cyc)), float(np.sum(cal))
-            peak = float(max(np.max(rows["battery_C"]), state.battery_C))
+            part = _tram_part(m, rows, state)
         else:
-            rows, state, checks = stepped_period(m, p, state, t, charge_cmd_W.get(p.name, np.inf), strict)
-            rows = {k: np.asarray(v, dtype=float) for k, v in rows.items()}
-            state = State(float(state.soc_pct), float(state.battery_C), float(state.motor_C))
-            v_cyc, v_cal = float(checks["cycle_virtual"]), float(checks["calendar_virtual"])
-            peak = float(checks["peak_battery_C"])
-        frame = pd.DataFrame(rows)
-        frame.insert(0, "period", i)
-        parts.append(frame)
-        periods.append(_period_summary(p, frame, start, state, peak, v_cyc, v_cal))
+            part = _stepped_part(*stepped_period(m, p, state, t, charge_cmd_W.get(p.name, np.inf), strict))
+            state = part[1]
+        _add_period(parts, periods, i, p, start, part)
         t += p.duration_s
+    return _result(m, shift, parts, periods, state)
+
+
+def _tram_part(m: mach.Machine, rows: dict, end: State) -> tuple:
+    """(rows, end state, peak pack temperature, cycle and calendar virtual ageing) of a tram leg."""
+    cyc, cal = mach.ageing_increments(m, rows["battery_current_A"], rows["dt_s"], rows["battery_C"], rows["soc_pct"])
+    return rows, end, float(max(np.max(rows["battery_C"]), end.battery_C)), float(np.sum(cyc)), float(np.sum(cal))
+
+
+def _stepped_part(rows: dict, end: State, checks: dict) -> tuple:
+    """The same as :func:`_tram_part` for a stepped period (one state)."""
+    rows = {k: np.asarray(v, dtype=float) for k, v in rows.items()}
+    end = State(float(end.soc_pct), float(end.battery_C), float(end.motor_C))
+    return (rows, end, float(checks["peak_battery_C"]), float(checks["cycle_virtual"]),
+            float(checks["calendar_virtual"]))
+
+
+def _add_period(parts: list, periods: list, i: int, p: Period, start: State, part: tuple) -> None:
+    rows, end, peak, v_cyc, v_cal = part
+    frame = pd.DataFrame(rows)
+    frame.insert(0, "period", i)
+    parts.append(frame)
+    periods.append(_period_summary(p, frame, start, end, peak, v_cyc, v_cal))
+
+
+def _result(m: mach.Machine, shift: Shift, parts: list, periods: list, state: State) -> ShiftResult:
     frame = pd.concat(parts, ignore_index=True)
     result = ShiftResult(frame, periods)
     result.ledger = shift_ledger(frame)

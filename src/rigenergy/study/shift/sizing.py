@@ -22,24 +22,30 @@ from rigenergy.study.design.battery_sizing import pack_overrides
 from rigenergy.study.shift.description import W_PER_KW, Shift, load_shift
 from rigenergy.study.shift.machine import machine
 from rigenergy.study.shift.settings import ShiftSettings, settings_of
-from rigenergy.study.shift.simulate import simulate_shift
+from rigenergy.study.shift.batch import simulate_shifts
 
 #: Outcome codes of a map cell, in the order the figure draws them.
 OUTCOMES = ("feasible", "SOC window", "end SOC", "temperature", "charger", "battery power", "motor torque")
 
 
-def _point(vehicle: Vehicle, shift: Shift, settings: ShiftSettings) -> dict:
-    m = machine(vehicle, shift, settings)
-    try:
-        r = simulate_shift(m, shift)
-    except ShiftInfeasibleError as exc:
-        return {"outcome": exc.limit, "period": exc.period, "time_s": exc.time_s, "message": str(exc),
+def _outcome(m, r) -> dict:
+    """The map cell of one simulated point: a ShiftResult or the ShiftInfeasibleError it raised."""
+    if isinstance(r, ShiftInfeasibleError):
+        return {"outcome": r.limit, "period": r.period, "time_s": r.time_s, "message": str(r),
                 "pack_energy_kWh": m.pack_energy_kWh}
     s = r.summary
     outcome = "feasible" if s["end_soc_met"] else "end SOC"
     return {"outcome": outcome, "soc_min_pct": s["soc_min_pct"], "soc_end_pct": s["soc_end_pct"],
             "battery_peak_C": s["battery_peak_C"], "years_to_end_of_life": r.ageing["years_to_end_of_life"],
             "grid_kWh": s["grid_kWh"], "pack_energy_kWh": m.pack_energy_kWh}
+
+
+def _points(vehicle: Vehicle, shifts: Sequence[Shift], settings: ShiftSettings) -> list[dict]:
+    """The map cells of one pack with every shift (one per charger rating), simulated as one batch
+    (:func:`rigenergy.study.shift.batch.simulate_shifts`: the numbers of each shift alone). The
+    machine depends on the vehicle and the shift's air, not on its charger."""
+    m = machine(vehicle, shifts[0], settings)
+    return [_outcome(m, r) for r in simulate_shifts(m, shifts)]
 
 
 def size_for_shift(vehicle: Vehicle, shift: Shift, settings: ShiftSettings, subpacks: Sequence[Mapping],
@@ -51,9 +57,10 @@ def size_for_shift(vehicle: Vehicle, shift: Shift, settings: ShiftSettings, subp
             v = with_values(vehicle, pack_overrides(vehicle, sp, n, installed_pack_mass_kg, shift.initial_soc_pct))
             packs.append((sp["name"], n, v))
     rows = []
+    ratings = settings.sizing.charger_ratings_kW
     for name, n, v in packs:
-        for rating in settings.sizing.charger_ratings_kW:
-            pt = _point(v, shift.with_charger_limit(rating * W_PER_KW), settings)
+        points = _points(v, [shift.with_charger_limit(rating * W_PER_KW) for rating in ratings], settings)
+        for rating, pt in zip(ratings, points):
             rows.append({"subpack": name, "n_subpacks": n, "label": f"{n} x {name}", "charger_kW": float(rating),
                          "pack_mass_kg": float(v.mass_kg), **pt})
     energies = sorted({(r["pack_energy_kWh"], r["label"]) for r in rows})
