@@ -44,6 +44,7 @@ def _transmission_input(wildcards):
 rule scale_to_boomer:
     """The boomer parameter set: friction carried over from the test vehicle, inertia scaled with
     the wheel constant C (3.1); records where each value came from."""
+    priority: 10  # a chain of six jobs after the estimation: started early, so that it does not end the run alone
     input:
         unpack(_transmission_input),
         source=config["vehicles"][DESIGN["source_vehicle"]],
@@ -64,6 +65,7 @@ rule scale_to_boomer:
 rule sensitivity:
     """Local S_p (2.37) with the thesis' +50 % steps and a small step; Sobol indices (SALib), of the
     design boomer (scaled, sized pack, sized central motor)."""
+    priority: 10  # a chain of six jobs after the estimation: started early, so that it does not end the run alone
     input:
         vehicle=DESIGN_VEHICLE,
         scaled=SCALED,
@@ -91,6 +93,7 @@ rule sensitivity:
 
 rule size_battery:
     """Whole subpacks for the duty cycle (SOC window, margin), the mass fixed point, pack checks."""
+    priority: 10  # a chain of six jobs after the estimation: started early, so that it does not end the run alone
     input:
         vehicle=DESIGN_VEHICLE,
         scaled=SCALED,
@@ -112,6 +115,7 @@ rule size_battery:
 
 rule motor_requirements:
     """(2.20)-(2.24), the duty demand, the sized motor and the gear bounds (2.29) per configuration."""
+    priority: 10  # a chain of six jobs after the estimation: started early, so that it does not end the run alone
     input:
         vehicle=DESIGN_VEHICLE,
         scaled=SCALED,
@@ -136,6 +140,7 @@ rule motor_requirements:
 rule compare_configurations:
     """Energy, efficiency, losses, mass and motor operating points per configuration and cycle;
     the share of sampled parameter sets in which each configuration wins."""
+    priority: 10  # a chain of six jobs after the estimation: started early, so that it does not end the run alone
     input:
         vehicle=DESIGN_VEHICLE,
         scaled=SCALED,
@@ -169,6 +174,7 @@ rule compare_configurations:
 rule optimise_gear:
     """Gear ratio by objective (3.7) under (3.8)-(3.16): SLSQP history, sweep, GA cross-check,
     before/after; NSGA-II front of energy against motor peak torque."""
+    priority: 10  # a chain of six jobs after the estimation: started early, so that it does not end the run alone
     input:
         vehicle=DESIGN_VEHICLE,
         scaled=SCALED,

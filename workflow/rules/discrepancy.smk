@@ -5,6 +5,7 @@ from rigenergy.study.discrepancy.calibration_record import RECORD as CAL_RECORD
 from rigenergy.study.discrepancy.calibration_record import SCENARIOS as CAL_SCENARIOS
 from rigenergy.study.discrepancy.calibration_record import VEHICLES as CAL_VEHICLES
 from rigenergy.study.discrepancy.calibration_record import VEHICLES_DIR as CAL_VEHICLES_DIR
+from rigenergy.study.discrepancy.calibration_record import status as cal_status
 from rigenergy.study.discrepancy.settings import WORKFLOW_KEYS, validated_block
 
 #: The config's block, checked by the config schema (which refers to the packaged
@@ -14,6 +15,10 @@ DSC = validated_block(config, "config/config.yaml")
 DSC_SETTINGS = {k: v for k, v in DSC.items() if k not in WORKFLOW_KEYS}
 DSC_CALIBRATION = DSC["calibration"]
 DSC_TRANSMISSION = ["results/estimation/transmission.json"] if config["estimation"].get("fit_logs") else []
+#: Whether the committed calibration record matches its inputs (then the job only copies it: one thread,
+#: so that it need not wait for both cores to be free, which kept the critical path waiting behind
+#: every running job; otherwise it computes the calibration on two).
+DSC_CALIBRATION_FRESH = cal_status(DSC_SETTINGS, DSC_CALIBRATION, CAL_RECORD)["fresh"]
 
 
 def discrepancy_targets():
@@ -77,7 +82,7 @@ rule discrepancy_calibration:
         calibration=DSC_CALIBRATION,
         record=CAL_RECORD,
         vehicles_dir=CAL_VEHICLES_DIR,
-    threads: 2
+    threads: 1 if DSC_CALIBRATION_FRESH else 2
     log:
         "results/logs/discrepancy_calibration.log",
     benchmark:
