@@ -218,3 +218,16 @@ def energy_kWh(battery, soc_from_pct=100.0, soc_to_pct=0.0, n: int = 201):
     """Energy at open circuit between two SOCs: integral of OCV dQ."""
     soc = np.linspace(soc_to_pct, soc_from_pct, n)
     return float(np.trapezoid(ocv_V(battery, soc), soc) / 100.0 * battery.capacity_Ah / 1e3)
+
+
+def resistance_each_ohm(battery, soc_pct, temperature_C):
+    """:func:`resistance_ohm` of every (SOC, temperature) pair on its own: the table collapsed at each
+    pair's temperature, as for a single state (to the bit; a series of temperatures otherwise takes
+    the bilinear branch, which rounds differently). For batches of independent states (the shift
+    sizing's charger ratings)."""
+    t = np.clip(np.asarray(temperature_C, dtype=float), battery.r_temperature_C[0], battery.r_temperature_C[-1])
+    rows = battery.r_cell_mOhm
+    cols = np.stack([np.interp(t, battery.r_temperature_C, rows[:, j]) for j in range(rows.shape[1])], axis=-1)
+    soc = np.broadcast_to(np.asarray(soc_pct, dtype=float), t.shape).ravel()
+    cell = np.array([1e-3 * np.interp(s, battery.r_soc_pct, c) for s, c in zip(soc, cols.reshape(soc.size, -1))])
+    return battery.cells_in_series / battery.cells_in_parallel * battery.resistance_scale * cell.reshape(t.shape)

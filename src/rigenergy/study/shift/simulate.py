@@ -208,8 +208,7 @@ def per_state_resistance_ohm(battery, soc_pct, temperature_C):
     shifts gives every shift the numbers it gets alone."""
     if np.ndim(temperature_C) == 0:
         return bat.resistance_ohm(battery, soc_pct, temperature_C)
-    soc = np.broadcast_to(soc_pct, np.shape(temperature_C))
-    return np.array([bat.resistance_ohm(battery, s, t) for s, t in zip(soc, temperature_C)])
+    return bat.resistance_each_ohm(battery, soc_pct, temperature_C)
 
 
 def _step(m: mach.Machine, period: Period, soc, t_b, drilling_W, charge_cmd_W, dt_s,
