@@ -295,6 +295,24 @@ def _col(values: dict, eid: str, nb: int) -> np.ndarray:
     return np.broadcast_to(np.asarray(values.get(eid, 0.0), dtype=float).reshape(-1, 1), (nb, 1))
 
 
+def _soc_tables(log: LogInputs, soc: np.ndarray) -> tuple:
+    """(pack resistance at the log's temperatures, OCV, OCV slope per %-point) at the SOCs ``soc``
+    (clipped to 0..100). The search evaluates many candidates whose effects leave the SOC as it is, so
+    the last few results are kept on the log (matched by the SOC values; read-only arrays)."""
+    b = log.vehicle.battery
+    memo = log.__dict__.setdefault("_soc_tables_memo", [])
+    for key_b, key_t, key_soc, out in memo:
+        if key_b is b and key_t is log.temp and key_soc.shape == soc.shape and np.array_equal(key_soc, soc):
+            return out
+    out = (bat.resistance_ohm(b, soc, np.broadcast_to(log.temp, soc.shape)), bat.ocv_V(b, soc),
+           ocv_slope_V_per_pct(b, soc))
+    for a in out:
+        a.setflags(write=False)
+    memo.insert(0, (b, log.temp, soc.copy(), out))
+    del memo[4:]
+    return out
+
+
 def _battery_signals(log: LogInputs, values: dict, nb: int) -> dict:
     """Terminal voltage, the emulated BMS SOC and the model SOC (each (B, T)) with the battery effects."""
     b = log.vehicle.battery
@@ -314,7 +332,7 @@ def _battery_signals(log: LogInputs, values: dict, nb: int) -> dict:
     csum = np.concatenate([np.zeros((ns, 1)), np.cumsum(charge[:, :-1], axis=1)], axis=1)
     starts = np.maximum.accumulate(np.where(log.reset, np.arange(n), 0))
     soc = log.soc_bms[starts][None, :] - 100.0 * (csum - csum[:, starts]) / (S_PER_H * q)
-    r0 = bat.resistance_ohm(b, np.clip(soc, 0.0, 100.0), np.broadcast_to(log.temp, soc.shape))
+    r0, e, slope = _soc_tables(log, np.clip(soc, 0.0, 100.0))
     r0 = r0 * (1.0 + _col(values, "resistance_growth", nb))
     g_low = _col(values, "resistance_low_soc", nb)
     if np.any(g_low):
@@ -322,7 +340,6 @@ def _battery_signals(log: LogInputs, values: dict, nb: int) -> dict:
     g_t = _col(values, "resistance_temperature", nb)
     if np.any(g_t):
         r0 = r0 * bat.temperature_resistance_factor(log.temp[None, :], g_t, TEMPERATURE_REFERENCE_C)
-    e = bat.ocv_V(b, np.clip(soc, 0.0, 100.0))
     h_v = _col(values, "ocv_hysteresis", nb)
     if np.any(h_v):
         h = np.empty((nb, n))
@@ -343,7 +360,6 @@ def _battery_signals(log: LogInputs, values: dict, nb: int) -> dict:
     # the other documented BMS: pure coulomb counting (no pull; independent of the model's SOC)
     out_c = np.empty((1, n))
     _bms_emulate(target[:1], log.bms_step, np.zeros(n), log.seg_start, log.soc_bms, out_c)
-    slope = ocv_slope_V_per_pct(b, np.clip(soc, 0.0, 100.0))
     if np.any(gain):
         slope = slope * (1.0 + gain)
     return {"soc_coulomb": np.broadcast_to(out_c, (nb, n)),"voltage": np.broadcast_to(u, (nb, n)), "soc": np.broadcast_to(out, (nb, n)),
