@@ -1,6 +1,8 @@
 """The whole workflow: `snakemake --cores 2 report` on a clean copy of the repository with the
 default config (issue 17: <= 60 s on 2 cores; the per-stage wall and CPU times come from
-Snakemake's benchmark files), then a no-change rerun (<= 5 s).
+Snakemake's benchmark files), then a no-change rerun (<= 5 s). The jobs import the copy's ``src`` (PYTHONPATH), so the
+numba kernels compile from empty caches, as on a fresh clone (before 2026-12-18 they imported the
+working tree's source and loaded its caches: about 15 s of CPU less than a clean run).
 
 On a shared machine the wall time depends on the other load, so the run also reports the CPU
 seconds of Snakemake and all its jobs (``RUSAGE_CHILDREN``): CPU / 2 is what the clean run needs
@@ -32,7 +34,11 @@ def _snakemake(repo: Path, *args: str) -> tuple[float, float]:
     """(wall seconds, CPU seconds of Snakemake and its jobs) of one call."""
     exe = Path(sys.executable).parent / "snakemake"
     env = dict(os.environ, PATH=f"{Path(sys.executable).parent}{os.pathsep}{os.environ.get('PATH', '')}")
-    env.pop("NUMBA_CACHE_DIR", None)  # a clean copy: the kernels compile into the copy's own caches
+    # a clean copy: the jobs import the copy's library (not the editable install's or PYTHONPATH's
+    # source, whose __pycache__ holds the numba caches of earlier runs), so every kernel compiles
+    # into the copy's own, empty caches as on a fresh clone
+    env["PYTHONPATH"] = str(repo / "src")
+    env.pop("NUMBA_CACHE_DIR", None)
     cpu, t = _cpu_children(), time.perf_counter()
     subprocess.run([str(exe), *args], cwd=repo, env=env, check=True, capture_output=True, text=True)
     return time.perf_counter() - t, _cpu_children() - cpu
