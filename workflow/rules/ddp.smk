@@ -84,6 +84,7 @@ if DDP["cases"]:
         """Every case in one job (one import and one kernel compile for all): optimal speed (and gear)
         of each case over its route; the constant-speed drive of the same trip time (and, 2-DOF, every
         fixed gear) for comparison. An edit of one case's inputs reruns the job (all cases)."""
+        priority: 5  # the longest job off the critical path: started before the short ones, not last
         input:
             motor_maps=_ddp_motor_maps(),
             vehicles=sorted({config["vehicles"][c["vehicle"]] for c in DDP["cases"].values()}),

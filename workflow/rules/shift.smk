@@ -77,6 +77,7 @@ rule shift:
 
 rule shift_sizing:
     """Pack (whole subpacks of the design catalogue) x charger rating: which carry the shift."""
+    priority: 5  # one of the three longest jobs off the critical path: started before the short ones
     input:
         vehicle=config["vehicles"][SHIFT["vehicle"]],
         shift=SHIFT["shift"],

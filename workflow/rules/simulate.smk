@@ -27,6 +27,7 @@ def simulate_jobs(patched=None):
 rule simulate:
     """Every run of config `simulate`: the JSON summary with the loss ledger and the time series
     (one row per time step) of one vehicle over one drive cycle in one mode."""
+    priority: 5  # one of the three longest jobs off the critical path: started before the short ones
     input:
         vehicles=sorted({j["vehicle"] for j in simulate_jobs(False)}),
         cycles=sorted({j["cycle"] for j in simulate_jobs(False)}),
