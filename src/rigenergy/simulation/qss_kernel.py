@@ -23,7 +23,8 @@ from rigenergy.components import battery as bat
 from rigenergy.components import gears
 from rigenergy.components import motor as motor_mod
 from rigenergy.components import torque_converter as tcm
-from rigenergy.components.chassis import road_load_terms_N, wheel_force_N
+from rigenergy.components.chassis import (aerodynamic_force_N, grade_force_N, road_load_terms_N, rolling_force_N,
+                                          wheel_force_N)
 from rigenergy.components.power_electronics import dc_power_W
 from rigenergy.numerics import jit
 from rigenergy.numerics.interp import interp_scalar
@@ -67,8 +68,8 @@ _S = {name: i for i, name in enumerate(SERIES)}
  S_LOCKUP_ENGAGED, S_MOTOR_TORQUE_EXCEEDED, S_BATTERY_CURRENT_EXCEEDED) = range(len(SERIES))
 
 # per-branch scratch fields (one sample)
-F_P_T, F_W_M, F_T_INERTIA, F_T_FRIC, F_T_MOTOR, F_T_LIMIT, F_T_USED, F_P_E, F_P_DC, F_W_IN1, F_W_IN2 = range(11)
-N_FIELDS = 11
+F_P_T, F_W_M, F_T_INERTIA, F_T_FRIC, F_T_MOTOR, F_T_LIMIT, F_T_USED, F_P_E, F_W_IN1, F_W_IN2 = range(10)
+N_FIELDS = 10
 
 _analytic_loss = motor_mod.analytic_loss_W
 _envelope = motor_mod.envelope_torque_Nm
@@ -111,37 +112,6 @@ def _bisect_torque(lo, hi, w, target, p, mt):
 
 
 @numba.njit(cache=True, inline="always")
-def _backward_branch(p, share, sc, v, acc, moving, locked, p_wheel, w_wheel, tc):
-    """One branch backward from its share of the wheel power to the motor shaft
-    (:func:`rigenergy.simulation.qss._backward_branch`); fills the branch's scratch row ``sc``."""
-    pw = share * p_wheel
-    w = w_wheel
-    for i in range(int(p[P_N_STAGES]) - 1, -1, -1):  # wheel side first
-        c = P_S1_RATIO + 4 * i
-        w_in = gears.input_speed_radps(w, p[c])
-        p_in = gears.input_power_W(pw, w_in, p[c + 1], p[c + 2], p[c + 3])
-        pw = p_in if moving else 0.0
-        w = w_in
-        sc[F_W_IN1 + i] = w_in
-    w_t = w
-    t_shaft = pw / w_t if w_t > 0 else 0.0
-    w_m = w_t
-    if p[P_HAS_TC] != 0.0 and not locked and moving:
-        w_m, t_shaft, _ = tcm.pump_point(t_shaft, w_t, p[P_TC_RHO_D5], tc[0], tc[1], tc[2], tc[3], tc[4])
-    alpha_m = p[P_BRANCH_RATIO] * acc / p[P_WHEEL_RADIUS_M]
-    t_inertia = p[P_J_MOTOR_SIDE_KGM2] * alpha_m * (1.0 if moving else 0.0)
-    t_fric = 0.0
-    if p[P_CENTRAL] != 0.0 and w_m > 0:
-        t_fric = p[P_COULOMB_NM] + p[P_VISCOUS_NMS] * w_m
-    sc[F_P_T] = pw
-    sc[F_W_M] = w_m
-    sc[F_T_INERTIA] = t_inertia
-    sc[F_T_FRIC] = t_fric
-    sc[F_T_MOTOR] = t_shaft + t_inertia + t_fric
-    sc[F_T_LIMIT] = _envelope(w_m, p[P_T_MAX_NM], p[P_P_MAX_W], p[P_W_MAX_RADPS])
-
-
-@numba.njit(cache=True, inline="always")
 def _battery_at(soc, p, bt):
     """(OCV, R) of the pack at ``soc`` (:func:`battery.ocv_V`, :func:`battery.resistance_function`)."""
     ocv = p[P_N_SERIES] * interp_scalar(soc, bt[0], bt[1])
@@ -170,163 +140,195 @@ def _charge_limit_at(soc, ocv, rr, p, bt, has_bms_soc):
                                    p[P_U_MAX_CELL_V])
 
 
-@numba.njit(cache=True, inline="always")
-def _motor_torques(p, shares, scr, allow, locked, mt):
-    """Every branch's motor torque within its lower limit (envelope; no regeneration through an
-    open converter or where it is not allowed) and its powers; returns the battery power."""
-    p_bat = p[P_P_AUX_BAT_W]
-    for ib in range(shares.shape[0]):
-        sc = scr[ib]
-        lo = -sc[F_T_LIMIT]
-        coast = sc[F_T_INERTIA] + sc[F_T_FRIC]
-        if p[P_HAS_TC] != 0.0 and not locked:
-            lo = max(coast, lo)
-        if not allow:
-            lo = max(coast, lo)
-        t_m = max(sc[F_T_MOTOR], lo)
-        sc[F_T_USED] = t_m
-        sc[F_P_E] = _electrical_W(t_m, sc[F_W_M], p, mt)
-        sc[F_P_DC] = dc_power_W(sc[F_P_E], p[P_ETA_INV])
-        p_bat = p_bat + sc[F_P_DC]
-    return p_bat
-
-
-@numba.njit(cache=True, inline="always")
-def _limit_regen(p, shares, scr, p_min, mt):
-    """:func:`rigenergy.simulation.qss._limit_regen` for one sample: raise the regen torque so that
-    the battery takes ``p_min``, an equal DC share per branch; returns the battery power."""
-    n = shares.shape[0]
-    target = (p_min - p[P_P_AUX_BAT_W]) / n
-    p_bat = p[P_P_AUX_BAT_W]
-    for ib in range(n):
-        sc = scr[ib]
-        t_used = sc[F_T_USED]
-        w = sc[F_W_M]
-        t_new = _bisect_torque(t_used, 0.0, w, target, p, mt)
-        t_m = max(t_new, t_used)
-        sc[F_T_USED] = t_m
-        sc[F_P_E] = _electrical_W(t_m, w, p, mt)
-        sc[F_P_DC] = dc_power_W(sc[F_P_E], p[P_ETA_INV])
-        p_bat = p_bat + sc[F_P_DC]
-    return p_bat
-
-
-@numba.njit(cache=True, inline="always")
-def _forward(p, shares, scr, out, slot, r, k, v, moving, locked, p_wheel):
-    """Brakes and per-component losses forward from the torques used
-    (:func:`rigenergy.simulation.qss._forward_accounting`), written for sample ``k``."""
-    l_motor = 0.0
-    l_inv = 0.0
-    l_fric = 0.0
-    l_tc = 0.0
-    l_st1 = 0.0
-    l_st2 = 0.0
-    p_dl = 0.0
-    p_brake = 0.0
-    p_el = 0.0
-    p_mech = 0.0
-    exceeded = False
-    has_tc = p[P_HAS_TC] != 0.0
-    for ib in range(shares.shape[0]):
-        sc = scr[ib]
-        t_m = sc[F_T_USED]
-        w_m = sc[F_W_M]
-        l_motor = l_motor + sc[F_P_E] - t_m * w_m
-        l_inv = l_inv + sc[F_P_DC] - sc[F_P_E]
-        l_fric = l_fric + sc[F_T_FRIC] * w_m
-        p_dl = p_dl + sc[F_T_INERTIA] * w_m
-        t_shaft = t_m - sc[F_T_INERTIA] - sc[F_T_FRIC]
-        if has_tc:
-            p_pump = t_shaft * w_m
-            p_t = p_pump if locked else max(sc[F_P_T], 0.0)
-            l_tc = l_tc + p_pump - p_t
-        else:
-            p_t = t_shaft * w_m
-        pw = p_t
-        for i in range(int(p[P_N_STAGES])):  # motor side first
-            c = P_S1_RATIO + 4 * i
-            p_out = gears.output_power_W(pw, sc[F_W_IN1 + i], p[c + 1], p[c + 2], p[c + 3])
-            p_out = p_out if moving else 0.0
-            if i == 0:
-                l_st1 = l_st1 + pw - p_out
-            else:
-                l_st2 = l_st2 + pw - p_out
-            pw = p_out
-        braking = t_m > sc[F_T_MOTOR] + 1e-12
-        if has_tc:
-            braking = braking or (not locked and sc[F_P_T] < 0.0)
-        if braking:
-            p_brake = p_brake + (shares[ib] * p_wheel - pw)
-        p_el = p_el + sc[F_P_E]
-        p_mech = p_mech + t_m * w_m
-        exceeded = exceeded or sc[F_T_MOTOR] > sc[F_T_LIMIT] + 1e-9
-    _put(out, slot, S_BRAKE_POWER_W, r, k, p_brake)
-    _put(out, slot, S_DRIVELINE_INERTIA_POWER_W, r, k, p_dl)
-    _put(out, slot, S_LOSS_MOTOR_W, r, k, l_motor)
-    _put(out, slot, S_LOSS_INVERTER_W, r, k, l_inv)
-    _put(out, slot, S_LOSS_TRANSMISSION_FRICTION_W, r, k, l_fric)
-    _put(out, slot, S_LOSS_TORQUE_CONVERTER_W, r, k, l_tc)
-    _put(out, slot, S_LOSS_STAGE1_W, r, k, l_st1)
-    _put(out, slot, S_LOSS_STAGE2_W, r, k, l_st2)
-    _put(out, slot, S_MOTOR_SPEED_RADPS, r, k, scr[0, F_W_M])
-    _put(out, slot, S_MOTOR_TORQUE_NM, r, k, scr[0, F_T_USED])
-    _put(out, slot, S_MOTOR_ELECTRICAL_POWER_W, r, k, p_el)
-    _put(out, slot, S_MOTOR_MECH_POWER_W, r, k, p_mech)
-    _put(out, slot, S_LOCKUP_ENGAGED, r, k, 1.0 if locked else 0.0)
-    _put(out, slot, S_MOTOR_TORQUE_EXCEEDED, r, k, 1.0 if exceeded else 0.0)
+# The kernel works on the intervals in chunks of CHUNK (the scratch stays in the core's cache), in
+# three passes per chunk over scratch arrays ``sa[field, branch, k - o]`` and ``cy[CY_*, k - o]``
+# (``o``: the chunk's first interval): the SOC-independent work (road load, gear stages, converter,
+# envelope, the motor torque with regeneration allowed and its electrical and DC power) in short
+# loops over the intervals that the compiler vectorises; the SOC recursion alone, serial, which
+# corrects the torques of the intervals where a SOC rule applies (regeneration cut above
+# ``soc_regen_max_pct``, the pack's charge limit); the forward accounting, vectorised again.
+# Every value is the same floating-point operation in the same order as in the per-interval loop
+# it replaced (the series are bit for bit those of that loop).
+CY_P_WHEEL, CY_P_BAT, CY_PW, CY_SINK = range(4)
+CHUNK = 2048  # intervals per chunk of a batch row (its scratch stays in cache)
 
 
 @numba.njit(cache=True, _nrt=False, error_model="numpy")
-def run_row(r, p, shares, v_c, a_c, g_c, dt, bt, has_bms_soc, tc, mt, slot, forward, out, scr, status):
-    """Parameter set ``p`` (row ``r`` of the outputs) over the cycle; ``status``: (sample + 1, battery
-    power, its limit) of the first sample the pack cannot deliver, else zeros."""
-    charge = 0.0
-    soc0 = p[P_SOC0_PCT]
-    cap = p[P_CAPACITY_AH]
-    soc = bat.coulomb_count_pct(soc0, charge, cap)
-    for k in range(v_c.shape[0]):
-        v = v_c[k]
-        acc = a_c[k]
-        grade = g_c[k]
-        terms = road_load_terms_N(v, grade, p[P_MASS_KG], p[P_ROLLING_RESISTANCE], p[P_AIR_DENSITY_KGM3],
-                                  p[P_FRONTAL_AREA_M2], p[P_DRAG_COEFFICIENT], p[P_GRAVITY_MPS2])
-        f_inertia = p[P_MASS_KG] * acc
-        f_wheel_inertia = p[P_WHEEL_EQUIVALENT_MASS_KG] * acc
-        p_wheel = wheel_force_N(f_inertia + f_wheel_inertia, terms) * v
-        w_wheel = v / p[P_WHEEL_RADIUS_M]
-        moving = v > 0.0
-        locked = True
-        if p[P_HAS_TC] != 0.0:
-            locked = v >= p[P_ENGAGE_MPS]
-        for ib in range(shares.shape[0]):
-            _backward_branch(p, shares[ib], scr[ib], v, acc, moving, locked, p_wheel, w_wheel, tc)
-        # the battery at the SOC of the sample's start (`soc`: coulomb count of the currents before it)
+def _road(p, v_c, a_c, g_c, k0, k1, o, cy, out, slot, r):
+    """Wheel power into ``cy[CY_P_WHEEL]`` and the road-load series (wheel, inertia, aero, ...).
+    (Every loop here runs over views of the chunk from index 0: the compiler vectorises it.)"""
+    m, mw, cr = p[P_MASS_KG], p[P_WHEEL_EQUIVALENT_MASS_KG], p[P_ROLLING_RESISTANCE]
+    rho, area, cd, g = p[P_AIR_DENSITY_KGM3], p[P_FRONTAL_AREA_M2], p[P_DRAG_COEFFICIENT], p[P_GRAVITY_MPS2]
+    n, vv, aa, gg, pwh = k1 - k0, v_c[k0:k1], a_c[k0:k1], g_c[k0:k1], cy[CY_P_WHEEL, k0 - o:k1 - o]
+    for i in range(n):
+        pwh[i] = wheel_force_N(m * aa[i] + mw * aa[i], road_load_terms_N(vv[i], gg[i], m, cr, rho, area, cd, g)) * vv[i]
+    if slot[S_WHEEL_POWER_W] >= 0:
+        dst = out[slot[S_WHEEL_POWER_W], r, k0:k1]
+        for i in range(n):
+            dst[i] = pwh[i]
+    if slot[S_INERTIA_POWER_W] >= 0:
+        dst = out[slot[S_INERTIA_POWER_W], r, k0:k1]
+        for i in range(n):
+            dst[i] = m * aa[i] * vv[i]
+    if slot[S_WHEEL_INERTIA_POWER_W] >= 0:
+        dst = out[slot[S_WHEEL_INERTIA_POWER_W], r, k0:k1]
+        for i in range(n):
+            dst[i] = mw * aa[i] * vv[i]
+    if slot[S_AERODYNAMIC_POWER_W] >= 0:
+        dst = out[slot[S_AERODYNAMIC_POWER_W], r, k0:k1]
+        for i in range(n):
+            dst[i] = aerodynamic_force_N(vv[i], rho, area, cd) * vv[i]
+    if slot[S_ROLLING_POWER_W] >= 0:
+        dst = out[slot[S_ROLLING_POWER_W], r, k0:k1]
+        for i in range(n):
+            dst[i] = rolling_force_N(vv[i], gg[i], m, cr, g) * vv[i]
+    if slot[S_GRADE_POWER_W] >= 0:
+        dst = out[slot[S_GRADE_POWER_W], r, k0:k1]
+        for i in range(n):
+            dst[i] = grade_force_N(gg[i], m, g) * vv[i]
+
+
+@numba.njit(cache=True, _nrt=False, error_model="numpy")
+def _backward(p, share, ib, v_c, a_c, k0, k1, o, sa, cy, tc, mt):
+    """One branch backward from its share of the wheel power to the motor shaft
+    (:func:`rigenergy.simulation.qss._backward_branch`), then its motor torque within the lower
+    limit with regeneration allowed (no regeneration through an open converter) and its DC power,
+    added to ``cy[CY_P_BAT]``. Short loops (few arrays written each), so that they vectorise."""
+    rw = p[P_WHEEL_RADIUS_M]
+    n, j0, j1, vv, aa = k1 - k0, k0 - o, k1 - o, v_c[k0:k1], a_c[k0:k1]
+    pt, wm, ts, pwh = sa[F_P_T, ib, j0:j1], sa[F_W_M, ib, j0:j1], sa[F_T_MOTOR, ib, j0:j1], cy[CY_P_WHEEL, j0:j1]
+    for i in range(n):
+        pt[i] = share * pwh[i]
+        wm[i] = vv[i] / rw
+    for st in range(int(p[P_N_STAGES]) - 1, -1, -1):  # wheel side first
+        c = P_S1_RATIO + 4 * st
+        ratio, eta, ia, ib2 = p[c], p[c + 1], p[c + 2], p[c + 3]
+        wi = sa[F_W_IN1 + st, ib, j0:j1]
+        for i in range(n):
+            w_in = gears.input_speed_radps(wm[i], ratio)
+            wi[i] = w_in
+            pt[i] = gears.input_power_W(pt[i], w_in, eta, ia, ib2) if vv[i] > 0.0 else 0.0
+        for i in range(n):
+            wm[i] = wi[i]
+    for i in range(n):
+        ts[i] = pt[i] / wm[i] if wm[i] > 0 else 0.0
+    has_tc = p[P_HAS_TC] != 0.0
+    eng = p[P_ENGAGE_MPS]
+    if has_tc:
+        for i in range(n):
+            if vv[i] > 0.0 and not vv[i] >= eng:  # moving, converter open
+                wm[i], ts[i], _ = tcm.pump_point(ts[i], wm[i], p[P_TC_RHO_D5], tc[0], tc[1], tc[2], tc[3], tc[4])
+    jm, br, central = p[P_J_MOTOR_SIDE_KGM2], p[P_BRANCH_RATIO], p[P_CENTRAL] != 0.0
+    cc, cv = p[P_COULOMB_NM], p[P_VISCOUS_NMS]
+    tin, tf, tl, tu = sa[F_T_INERTIA, ib, j0:j1], sa[F_T_FRIC, ib, j0:j1], sa[F_T_LIMIT, ib, j0:j1], \
+        sa[F_T_USED, ib, j0:j1]
+    for i in range(n):
+        tin[i] = jm * (br * aa[i] / rw) * (1.0 if vv[i] > 0.0 else 0.0)
+    for i in range(n):
+        tf[i] = cc + cv * wm[i] if central and wm[i] > 0 else 0.0
+    t_max, p_max, w_max = p[P_T_MAX_NM], p[P_P_MAX_W], p[P_W_MAX_RADPS]
+    for i in range(n):
+        ts[i] = ts[i] + tin[i] + tf[i]
+    for i in range(n):
+        tl[i] = _envelope(wm[i], t_max, p_max, w_max)
+    for i in range(n):
+        lo = -tl[i]
+        if has_tc and not vv[i] >= eng:
+            lo = max(tin[i] + tf[i], lo)
+        tu[i] = max(ts[i], lo)
+    _powers(p, n, tu, wm, sa[F_P_E, ib, j0:j1], cy[CY_P_BAT, j0:j1], mt)
+
+
+@numba.njit(cache=True, inline="always")
+def _powers(p, n, tu, wm, pe, pb, mt):
+    """A branch's electrical power ``pe`` at its torques ``tu``, its DC power added to ``pb``."""
+    eta_inv = p[P_ETA_INV]
+    if mt[5]:
+        for i in range(n):
+            pe[i] = _electrical_W(tu[i], wm[i], p, mt)
+    else:
+        kc, ki, kw, c0 = p[P_KC], p[P_KI], p[P_KW], p[P_C0]
+        for i in range(n):
+            pe[i] = tu[i] * wm[i] + _analytic_loss(tu[i], wm[i], kc, ki, kw, c0)
+    for i in range(n):
+        pb[i] = pb[i] + dc_power_W(pe[i], eta_inv)
+
+
+@numba.njit(cache=True, _nrt=False, error_model="numpy")
+def _independent(p, shares, v_c, a_c, g_c, k0, k1, o, tc, mt, sa, cy, out, slot, r):
+    """The SOC-independent pass over intervals k0..k1-1."""
+    _road(p, v_c, a_c, g_c, k0, k1, o, cy, out, slot, r)
+    pb = cy[CY_P_BAT, k0 - o:k1 - o]
+    for i in range(k1 - k0):
+        pb[i] = p[P_P_AUX_BAT_W]
+    for ib in range(shares.shape[0]):
+        _backward(p, shares[ib], ib, v_c, a_c, k0, k1, o, sa, cy, tc, mt)
+
+
+@numba.njit(cache=True, inline="always")
+def _set_torque(p, ib, sa, j, t_m, mt):
+    """Branch ``ib`` of interval ``j`` at motor torque ``t_m``: its powers; returns the DC power."""
+    sa[F_T_USED, ib, j] = t_m
+    sa[F_P_E, ib, j] = _electrical_W(t_m, sa[F_W_M, ib, j], p, mt)
+    return dc_power_W(sa[F_P_E, ib, j], p[P_ETA_INV])
+
+
+@numba.njit(cache=True, inline="always")
+def _no_regen(p, nb, sa, j, mt):
+    """Interval ``j`` without regeneration (SOC at or above ``soc_regen_max_pct``): every branch's
+    torque at least its coasting torque; returns the battery power."""
+    p_bat = p[P_P_AUX_BAT_W]
+    for ib in range(nb):
+        lo = max(sa[F_T_INERTIA, ib, j] + sa[F_T_FRIC, ib, j], -sa[F_T_LIMIT, ib, j])
+        p_bat = p_bat + _set_torque(p, ib, sa, j, max(sa[F_T_MOTOR, ib, j], lo), mt)
+    return p_bat
+
+
+@numba.njit(cache=True, inline="always")
+def _limit_regen(p, nb, sa, j, p_min, mt):
+    """:func:`rigenergy.simulation.qss._limit_regen` for one interval: raise the regen torque so
+    that the battery takes ``p_min``, an equal DC share per branch; returns the battery power."""
+    target = (p_min - p[P_P_AUX_BAT_W]) / nb
+    p_bat = p[P_P_AUX_BAT_W]
+    for ib in range(nb):
+        t_used = sa[F_T_USED, ib, j]
+        t_new = _bisect_torque(t_used, 0.0, sa[F_W_M, ib, j], target, p, mt)
+        p_bat = p_bat + _set_torque(p, ib, sa, j, max(t_new, t_used), mt)
+    return p_bat
+
+
+@numba.njit(cache=True, _nrt=False, error_model="numpy")
+def _soc_pass(p, nb, v_c, dt, k0, k1, o, bt, has_bms_soc, mt, sa, cy, out, slot, r, status):
+    """The SOC recursion over intervals k0..k1-1 from ``status[3]`` (SOC) and ``status[4]``
+    (charge); returns False at the first interval the pack cannot deliver (``status[:3]``:
+    interval + 1, battery power, its limit)."""
+    soc0, cap, soc = p[P_SOC0_PCT], p[P_CAPACITY_AH], status[3]
+    charge = status[4]
+    for k in range(k0, k1):
+        j = k - o
+        moving = v_c[k] > 0.0
+        # the battery at the SOC of the interval's start (`soc`: coulomb count of the currents before it)
         ocv, rr = _battery_at(soc, p, bt)
-        allow = soc < p[P_SOC_REGEN_MAX_PCT] or not moving
-        p_bat = _motor_torques(p, shares, scr, allow, locked, mt)
+        p_bat = cy[CY_P_BAT, j]
+        if not (soc < p[P_SOC_REGEN_MAX_PCT] or not moving):
+            p_bat = _no_regen(p, nb, sa, j, mt)
         if p_bat < 0.0:
             i_min = _charge_limit_at(soc, ocv, rr, p, bt, has_bms_soc)
             p_min = bat.power_at_current_W(ocv, rr, i_min)
             if p_bat < p_min - 1e-9:  # regeneration beyond what the pack accepts
-                p_bat = _limit_regen(p, shares, scr, p_min, mt)
+                p_bat = _limit_regen(p, nb, sa, j, p_min, mt)
         disc = bat.power_discriminant(p_bat, ocv, rr)
         if disc < 0.0:
             status[0] = k + 1
             status[1] = p_bat
             status[2] = bat.max_power_W(ocv, rr)
-            return
+            return False
         cur = bat.current_at_discriminant_A(p_bat, ocv, disc)
         charge = charge + cur * dt[k]
         soc_end = bat.coulomb_count_pct(soc0, charge, cap)
         if slot[S_BATTERY_CURRENT_EXCEEDED] >= 0:
             i_lo, i_hi = _limits_at(soc, ocv, rr, p, bt, has_bms_soc)
             out[slot[S_BATTERY_CURRENT_EXCEEDED], r, k] = 1.0 if (cur > i_hi + 1e-9 or cur < i_lo - 1e-9) else 0.0
-        _put(out, slot, S_WHEEL_POWER_W, r, k, p_wheel)
-        _put(out, slot, S_INERTIA_POWER_W, r, k, f_inertia * v)
-        _put(out, slot, S_WHEEL_INERTIA_POWER_W, r, k, f_wheel_inertia * v)
-        _put(out, slot, S_AERODYNAMIC_POWER_W, r, k, terms[0] * v)
-        _put(out, slot, S_ROLLING_POWER_W, r, k, terms[1] * v)
-        _put(out, slot, S_GRADE_POWER_W, r, k, terms[2] * v)
         _put(out, slot, S_LOSS_BATTERY_W, r, k, cur * cur * rr)
         _put(out, slot, S_BATTERY_INTERNAL_POWER_W, r, k, ocv * cur)
         _put(out, slot, S_BATTERY_POWER_W, r, k, p_bat)
@@ -335,17 +337,115 @@ def run_row(r, p, shares, v_c, a_c, g_c, dt, bt, has_bms_soc, tc, mt, slot, forw
         _put(out, slot, S_BATTERY_OCV_V, r, k, ocv)
         _put(out, slot, S_SOC_PCT, r, k, soc)
         _put(out, slot, S_SOC_END_PCT, r, k, soc_end)
-        if forward:
-            _forward(p, shares, scr, out, slot, r, k, v, moving, locked, p_wheel)
         soc = soc_end
+    status[3] = soc
+    status[4] = charge
+    return True
+
+
+@numba.njit(cache=True, inline="always")
+def _dst(out, slot, s, r, k0, k1, cy, j0, j1):
+    """Series ``s`` of intervals k0..k1-1 zeroed, or a scratch row if it is not kept."""
+    d = out[slot[s], r, k0:k1] if slot[s] >= 0 else cy[CY_SINK, j0:j1]
+    for i in range(k1 - k0):
+        d[i] = 0.0
+    return d
+
+
+@numba.njit(cache=True, _nrt=False, error_model="numpy")
+def _forward(p, shares, v_c, k0, k1, o, sa, cy, out, slot, r):
+    """Brakes and per-component losses forward from the torques used
+    (:func:`rigenergy.simulation.qss._forward_accounting`), intervals k0..k1-1, summed over the
+    branches in their order; one short loop per series (vectorised)."""
+    has_tc, eng, eta_inv = p[P_HAS_TC] != 0.0, p[P_ENGAGE_MPS], p[P_ETA_INV]
+    n, j0, j1, vv = k1 - k0, k0 - o, k1 - o, v_c[k0:k1]
+    brake, dl = _dst(out, slot, S_BRAKE_POWER_W, r, k0, k1, cy, j0, j1), \
+        _dst(out, slot, S_DRIVELINE_INERTIA_POWER_W, r, k0, k1, cy, j0, j1)
+    lm, li = _dst(out, slot, S_LOSS_MOTOR_W, r, k0, k1, cy, j0, j1), \
+        _dst(out, slot, S_LOSS_INVERTER_W, r, k0, k1, cy, j0, j1)
+    lf, ltc = _dst(out, slot, S_LOSS_TRANSMISSION_FRICTION_W, r, k0, k1, cy, j0, j1), \
+        _dst(out, slot, S_LOSS_TORQUE_CONVERTER_W, r, k0, k1, cy, j0, j1)
+    l1, l2 = _dst(out, slot, S_LOSS_STAGE1_W, r, k0, k1, cy, j0, j1), \
+        _dst(out, slot, S_LOSS_STAGE2_W, r, k0, k1, cy, j0, j1)
+    pel, pme = _dst(out, slot, S_MOTOR_ELECTRICAL_POWER_W, r, k0, k1, cy, j0, j1), \
+        _dst(out, slot, S_MOTOR_MECH_POWER_W, r, k0, k1, cy, j0, j1)
+    exc, lock = _dst(out, slot, S_MOTOR_TORQUE_EXCEEDED, r, k0, k1, cy, j0, j1), \
+        _dst(out, slot, S_LOCKUP_ENGAGED, r, k0, k1, cy, j0, j1)
+    pw, pwh = cy[CY_PW, j0:j1], cy[CY_P_WHEEL, j0:j1]
+    for ib in range(shares.shape[0]):
+        tu, wm, tin, tf = sa[F_T_USED, ib, j0:j1], sa[F_W_M, ib, j0:j1], sa[F_T_INERTIA, ib, j0:j1], \
+            sa[F_T_FRIC, ib, j0:j1]
+        pe, pt, tm, tl = sa[F_P_E, ib, j0:j1], sa[F_P_T, ib, j0:j1], sa[F_T_MOTOR, ib, j0:j1], sa[F_T_LIMIT, ib, j0:j1]
+        for i in range(n):
+            lm[i] = lm[i] + pe[i] - tu[i] * wm[i]
+        for i in range(n):
+            li[i] = li[i] + dc_power_W(pe[i], eta_inv) - pe[i]
+        for i in range(n):
+            lf[i] = lf[i] + tf[i] * wm[i]
+        for i in range(n):
+            dl[i] = dl[i] + tin[i] * wm[i]
+        if has_tc:
+            for i in range(n):
+                p_pump = (tu[i] - tin[i] - tf[i]) * wm[i]
+                p_t = p_pump if vv[i] >= eng else max(pt[i], 0.0)
+                ltc[i] = ltc[i] + p_pump - p_t
+                pw[i] = p_t
+        else:
+            for i in range(n):
+                pw[i] = (tu[i] - tin[i] - tf[i]) * wm[i]
+        for st in range(int(p[P_N_STAGES])):  # motor side first
+            c = P_S1_RATIO + 4 * st
+            eta, ia, ib2 = p[c + 1], p[c + 2], p[c + 3]
+            ls, wi = l1 if st == 0 else l2, sa[F_W_IN1 + st, ib, j0:j1]
+            for i in range(n):
+                p_out = gears.output_power_W(pw[i], wi[i], eta, ia, ib2) if vv[i] > 0.0 else 0.0
+                ls[i] = ls[i] + pw[i] - p_out
+                pw[i] = p_out
+        share = shares[ib]
+        for i in range(n):
+            if tu[i] > tm[i] + 1e-12 or (has_tc and not vv[i] >= eng and pt[i] < 0.0):  # braking
+                brake[i] = brake[i] + (share * pwh[i] - pw[i])
+        for i in range(n):
+            pel[i] = pel[i] + pe[i]
+        for i in range(n):
+            pme[i] = pme[i] + tu[i] * wm[i]
+        for i in range(n):
+            exc[i] = 1.0 if exc[i] != 0.0 or tm[i] > tl[i] + 1e-9 else 0.0
+    for i in range(n):
+        lock[i] = 1.0 if (not has_tc or vv[i] >= eng) else 0.0
+    for s, f in ((S_MOTOR_SPEED_RADPS, F_W_M), (S_MOTOR_TORQUE_NM, F_T_USED)):
+        if slot[s] >= 0:
+            dst, src = out[slot[s], r, k0:k1], sa[f, 0, j0:j1]
+            for i in range(n):
+                dst[i] = src[i]
+
+
+@numba.njit(cache=True, _nrt=False, error_model="numpy")
+def run_row(r, p, shares, v_c, a_c, g_c, dt, bt, has_bms_soc, tc, mt, slot, forward, out, sa, cy, status):
+    """Parameter set ``p`` (row ``r`` of the outputs) over the cycle, in chunks of the scratch's
+    length, the three passes per chunk; ``status[:3]``: see :func:`_soc_pass`, zeros if the pack
+    delivers."""
+    n, size = v_c.shape[0], sa.shape[2]
+    status[3] = bat.coulomb_count_pct(p[P_SOC0_PCT], 0.0, p[P_CAPACITY_AH])
+    status[4] = 0.0
+    for k0 in range(0, n, size):
+        k1 = min(n, k0 + size)
+        _independent(p, shares, v_c, a_c, g_c, k0, k1, k0, tc, mt, sa, cy, out, slot, r)
+        if not _soc_pass(p, shares.shape[0], v_c, dt, k0, k1, k0, bt, has_bms_soc, mt, sa, cy, out, slot, r, status):
+            return
+        if forward:
+            _forward(p, shares, v_c, k0, k1, k0, sa, cy, out, slot, r)
     status[0] = 0
 
 
 @numba.njit(parallel=True, cache=True)
-def run_batch(P, shares, v_c, a_c, g_c, dt, bt, has_bms_soc, tc, mt, slot, forward, out, scr, status):
-    """Every row of ``P`` over the cycle (rows in parallel); see :func:`run_row`."""
+def run_batch(P, shares, v_c, a_c, g_c, dt, bt, has_bms_soc, tc, mt, slot, forward, out, status, chunk):
+    """Every row of ``P`` over the cycle (rows in parallel, scratch per row); see :func:`run_row`."""
+    size = min(chunk, v_c.shape[0])
     for r in numba.prange(P.shape[0]):
-        run_row(r, P[r], shares, v_c, a_c, g_c, dt, bt, has_bms_soc, tc, mt, slot, forward, out, scr[r], status[r])
+        sa = np.empty((N_FIELDS, shares.shape[0], size))
+        cy = np.empty((4, size))
+        run_row(r, P[r], shares, v_c, a_c, g_c, dt, bt, has_bms_soc, tc, mt, slot, forward, out, sa, cy, status[r])
 
 
 # ---------------------------------------------------------------------------------------- driver
@@ -432,15 +532,16 @@ def run(vehicle, cycle_arrays, cycle_name, n_batch, names, forward: bool, temper
         slot[_S[k]] = j
     v_c, a_c, g_c, dt = (np.ascontiguousarray(x, dtype=float) for x in cycle_arrays)
     out = np.empty((len(kernel_names), n, len(v_c)))
-    scr = np.empty((n, len(shares), N_FIELDS))
-    status = np.zeros((n, 3))
+    status = np.zeros((n, 5))
     if n == 1:
-        run_row(0, P[0], shares, v_c, a_c, g_c, dt, bt, has_bms_soc, tc, mt, slot, forward, out, scr[0], status[0])
+        size = min(CHUNK, len(v_c))
+        run_row(0, P[0], shares, v_c, a_c, g_c, dt, bt, has_bms_soc, tc, mt, slot, forward, out,
+                np.empty((N_FIELDS, len(shares), size)), np.empty((4, size)), status[0])
     else:
-        run_batch(P, shares, v_c, a_c, g_c, dt, bt, has_bms_soc, tc, mt, slot, forward, out, scr, status)
+        run_batch(P, shares, v_c, a_c, g_c, dt, bt, has_bms_soc, tc, mt, slot, forward, out, status, CHUNK)
     bad = np.flatnonzero(status[:, 0])
     if bad.size:
-        k, p_W, p_max = status[bad[0]]
+        k, p_W, p_max = status[bad[0], :3]
         raise BatteryLimitError(
             f"battery cannot deliver {p_W / 1e3:.1f} kW in cycle '{cycle_name}' (interval {int(k) - 1}): the "
             f"OCV-R limit OCV^2/(4R) is {p_max / 1e3:.1f} kW; use a larger pack or less power")
