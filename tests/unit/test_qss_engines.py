@@ -211,3 +211,19 @@ def test_compiled_batch_with_an_initial_soc_per_row(boomer, slope_route):
     b = simulate_qss(vb, slope_route, soc0_pct=soc0, engine="compiled")
     np.testing.assert_allclose(b.series["soc_pct"][:, 0], soc0[:, 0])
     assert_engines_agree(a, b)
+
+
+def test_memoised_inputs_follow_the_vehicle_and_the_arguments(boomer, slope_route):
+    """The compiled engine keeps a vehicle's packed parameters and a cycle's interval arrays per
+    object (qss_kernel.memo): a changed copy of the vehicle, another initial SOC or temperature
+    must give that case's numbers, not the cached ones (references: the numpy engine)."""
+    first = simulate_qss(boomer, slope_route, engine="compiled")
+    heavier = with_values(boomer, {"mass_kg": boomer.mass_kg * 1.2})
+    for kw, v in ((dict(), heavier), (dict(soc0_pct=70.0), boomer), (dict(battery_temperature_C=-2.0), boomer)):
+        a, b = both(v, slope_route, **kw)
+        assert_engines_agree(a, b)
+        assert not np.array_equal(b.series["battery_current_A"], first.series["battery_current_A"]), kw
+    again = simulate_qss(boomer, slope_route, engine="compiled")
+    assert all(np.array_equal(again.series[k], first.series[k]) for k in first.series)
+    with pytest.raises(ValueError):
+        again.dt_s[0] = 1.0  # the memoised cycle arrays are read-only

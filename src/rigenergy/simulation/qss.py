@@ -466,10 +466,10 @@ def _simulate_compiled(vehicle: Vehicle, cycle: Cycle, battery_temperature_C, so
     unknown = [k for k in names if k not in SERIES_NAMES]
     if unknown:
         raise KeyError(f"simulate_qss(keep=...): unknown series {unknown}; expected some of {sorted(SERIES_NAMES)}")
-    n_b = batch_size(vehicle)
+    n_b = qss_kernel.memo(vehicle, "batch_size", lambda: batch_size(vehicle))
     if n_b is None and np.size(soc0) > 1:
         n_b = np.size(soc0)
-    arrays = (cycle.mean_speed_mps, cycle.accel_mps2, cycle.interval_grade, cycle.dt_s)
+    arrays = qss_kernel.cycle_arrays(cycle)
     series, extra = qss_kernel.run(vehicle, arrays, cycle.name, n_b, names, _needs_forward(keep), float(temp), soc0)
     shape = (len(arrays[0]),) if n_b is None else (n_b, len(arrays[0]))
     aux = np.broadcast_to(np.asarray(vehicle.aux_power_W, dtype=float), shape)

@@ -16,6 +16,8 @@ It imports numba: it is imported only when the compiled engine is asked for.
 
 from __future__ import annotations
 
+import weakref
+
 import numba
 import numpy as np
 
@@ -449,6 +451,35 @@ def run_batch(P, shares, v_c, a_c, g_c, dt, bt, has_bms_soc, tc, mt, slot, forwa
 
 
 # ---------------------------------------------------------------------------------------- driver
+_MEMO: dict = {}
+
+
+def memo(obj, key, make):
+    """``make()``, computed once per live object ``obj`` and ``key``. For the frozen dataclasses a
+    run takes (vehicle, cycle): their fields cannot be reassigned and the library never writes
+    into their arrays, and a changed copy (``dataclasses.replace``, ``with_values``) is a new
+    object. The entry goes when ``obj`` does (weak reference). Arrays made here are read-only."""
+    ent = _MEMO.get(id(obj))
+    if ent is None or ent[0]() is not obj:
+        ref = weakref.ref(obj, lambda r, i=id(obj): _MEMO.pop(i) if _MEMO.get(i, (None,))[0] is r else None)
+        ent = _MEMO[id(obj)] = (ref, {})
+    if key not in ent[1]:
+        ent[1][key] = make()
+    return ent[1][key]
+
+
+def cycle_arrays(cycle):
+    """(mean speed, acceleration, grade, length) of the cycle's intervals, contiguous, read-only
+    (:func:`memo`)."""
+    def make():
+        out = tuple(np.ascontiguousarray(x, dtype=float) for x in
+                    (cycle.mean_speed_mps, cycle.accel_mps2, cycle.interval_grade, cycle.dt_s))
+        for a in out:
+            a.setflags(write=False)
+        return out
+    return memo(cycle, "arrays", make)
+
+
 def _column(x):
     """A parameter: a float, or a batched (B, 1) / (B,) array as B floats."""
     if isinstance(x, (float, int, np.floating, np.integer)):
@@ -523,7 +554,12 @@ def run(vehicle, cycle_arrays, cycle_name, n_batch, names, forward: bool, temper
     from rigenergy.errors import BatteryLimitError
 
     n = 1 if n_batch is None else n_batch
-    P, shares, bt, has_bms_soc, tc, mt, extra = _parameters(vehicle, n, temperature_C, soc0_pct)
+    if np.ndim(soc0_pct) == 0:
+        key = ("parameters", n, float(temperature_C), float(soc0_pct))
+        P, shares, bt, has_bms_soc, tc, mt, extra = memo(vehicle, key, lambda: _parameters(vehicle, n, temperature_C,
+                                                                                          soc0_pct))
+    else:
+        P, shares, bt, has_bms_soc, tc, mt, extra = _parameters(vehicle, n, temperature_C, soc0_pct)
     stage_key = {f"loss_{s}_W": f"loss_stage{i + 1}_W" for i, s in enumerate(extra["stage_names"])}
     wanted = [stage_key.get(k, k) for k in names]
     kernel_names = [k for k in wanted if k in _S]
