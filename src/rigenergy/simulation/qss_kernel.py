@@ -31,6 +31,7 @@ from rigenergy.components.power_electronics import dc_power_W
 from rigenergy.numerics import jit
 from rigenergy.numerics.interp import interp_scalar
 from rigenergy.simulation.dynamic_kernel import _bilinear
+from rigenergy.units import S_PER_H
 
 jit.register()  # the component functions below are compiled into the kernel (numerics.jit)
 
@@ -306,6 +307,7 @@ def _soc_pass(p, nb, v_c, dt, k0, k1, o, bt, has_bms_soc, mt, sa, cy, out, slot,
     interval + 1, battery power, its limit)."""
     soc0, cap, soc = p[P_SOC0_PCT], p[P_CAPACITY_AH], status[3]
     charge = status[4]
+    per_As = -100.0 / (S_PER_H * cap)  # the SOC at the intervals' starts as bat.soc_at_starts_pct forms it
     for k in range(k0, k1):
         j = k - o
         moving = v_c[k] > 0.0
@@ -339,7 +341,7 @@ def _soc_pass(p, nb, v_c, dt, k0, k1, o, bt, has_bms_soc, mt, sa, cy, out, slot,
         _put(out, slot, S_BATTERY_OCV_V, r, k, ocv)
         _put(out, slot, S_SOC_PCT, r, k, soc)
         _put(out, slot, S_SOC_END_PCT, r, k, soc_end)
-        soc = soc_end
+        soc = soc0 + charge * per_As  # (a multiplication: shorter than soc_end's division on the serial path)
     status[3] = soc
     status[4] = charge
     return True
