@@ -1,8 +1,9 @@
 """Quasi-static model (issue 17), against the bare numpy road-load model of _reference.py in the
 same process and the same rounds:
 
-- one 45-minute boomer run at 10 Hz: <= 1.5x the road-load model on the same cycle, measured for the
-  compiled engine (``simulate_qss(engine="compiled")``; the numpy engine is printed beside it), the
+- one 45-minute boomer run at 10 Hz: <= 1.5x the road-load model on the same cycle (wall time),
+  measured for the compiled engine (``simulate_qss(engine="compiled")``, every series kept; the
+  process CPU ratio, the run keeping one series and the numpy engine are printed beside it), the
   numba import and the kernel's cache load measured apart in a fresh interpreter;
 - a batch of 1 000 parameter sets at 1 Hz, asking only for the battery's internal power
   (``simulate_qss(keep=...)``, as the design studies do): <= 0.5 s, <= 0.5 GB peak (tracemalloc,
@@ -48,15 +49,23 @@ def main() -> list[dict]:
 
     # ---- single run vs the textbook model, interleaved (31 rounds): the compiled engine is the goal,
     # the numpy engine (the cold command's) is reported beside it
-    t = interleaved({"compiled": lambda: simulate_qss(v, c10, engine="compiled"),
-                     "numpy": lambda: simulate_qss(v, c10),
-                     "ref": lambda: ref.road_load_model(c10.time_s, c10.speed_mps, c10.grade, p)}, 31, warmup=3)
+    single = {"compiled": lambda: simulate_qss(v, c10, engine="compiled"),
+              "numpy": lambda: simulate_qss(v, c10),
+              "compiled, one series": lambda: simulate_qss(v, c10, engine="compiled", keep=KEEP),
+              "ref": lambda: ref.road_load_model(c10.time_s, c10.speed_mps, c10.grade, p)}
+    t = interleaved(single, 31, warmup=3)
     q, qn, r = statistics.median(t["compiled"]), statistics.median(t["numpy"]), statistics.median(t["ref"])
+    q1 = statistics.median(t["compiled, one series"])
+    cpu = _interleaved_cpu({k: single[k] for k in ("compiled", "compiled, one series", "ref")}, 31)
     rows.append(report("qss single, 45 min @ 10 Hz, numpy engine (not the goal)", qn, None, samples=len(c10.time_s),
                        ratio_to_reference=qn / r))
-    rows.append(report("qss single, 45 min @ 10 Hz, compiled engine", q, None, samples=len(c10.time_s)))
+    rows.append(report("qss single, 45 min @ 10 Hz, compiled engine", q, None, samples=len(c10.time_s),
+                       cpu_ratio_to_reference=round(cpu["compiled"] / cpu["ref"], 3)))
+    rows.append(report("  (compiled, keep=battery_internal_power_W only)", q1, None, ratio_to_reference=round(q1 / r, 3),
+                       cpu_ratio_to_reference=round(cpu["compiled, one series"] / cpu["ref"], 3)))
     rows.append(goal("QSS single 45 min @ 10 Hz (engine='compiled')", q, 1.5, reference=r,
-                     ref_name="bare numpy road load"))
+                     ref_name="bare numpy road load", note=f"(process CPU ratio {cpu['compiled'] / cpu['ref']:.3f}; "
+                     "one thread: the kernel is serial)"))
 
     # ---- batch of 1000 at 1 Hz, only the battery's internal power, vs a loop of single calls
     c1 = c10.resampled(1.0)
@@ -104,6 +113,19 @@ def main() -> list[dict]:
     rows.append(goal("QSS scaling exponent in cycle length (100-1000 s, batch 1000)", p_len, 1.05, unit=""))
     rows.append(goal("QSS scaling exponent in batch size (100-1000, 1000 s)", p_b, 1.05, unit=""))
     return rows
+
+
+def _interleaved_cpu(fns: dict, rounds: int) -> dict:
+    """{name: median process CPU seconds} with the functions called in turn in every round."""
+    import time
+
+    out = {k: [] for k in fns}
+    for _ in range(rounds):
+        for k, fn in fns.items():
+            c = time.process_time()
+            fn()
+            out[k].append(time.process_time() - c)
+    return {k: statistics.median(x) for k, x in out.items()}
 
 
 _LOAD: list = []

@@ -1,5 +1,5 @@
 """The compiled engine of the quasi-static model (:func:`rigenergy.simulation.qss.simulate_qss` with
-``engine="compiled"``): one pass over the cycle per parameter set, sample after sample.
+``engine="compiled"``): one pass over the cycle per parameter set, in chunks of intervals.
 
 The numpy engine solves the coupling between SOC and battery current (OCV and R depend on SOC)
 by a fixed point of whole-cycle passes, stopped at ``soc_tol_pct``. Here the SOC at the start of
