@@ -387,3 +387,59 @@ def test_a_profiled_exponent_at_its_upper_end_is_not_named():
     r = rejection(fit, structured, s)
     assert r["reason"] == "at_bound" and r["bound"] == 2.5
     assert rejection(dict(fit, shape=1.5, shape_at_bound=False), structured, s) is None
+
+
+def test_exponent_support_is_a_paired_test_over_the_blocks():
+    """Synthetic block scores (2 logs x 5 folds, one profiled row and one nested row of 2 magnitudes):
+    the profiled row better by 0.01 in every held-out block gives an infinite paired t; better in
+    half the blocks and worse in the other half gives t = 0 (an exponent fitting the model error)."""
+    from rigenergy.study.discrepancy.candidates import _exponent_support
+
+    K, m = 5, 2
+    def parts(diff):
+        # rows: profile row 0 (magnitudes 0, 1), nested row 1 (magnitudes 0, 1); magnitude 1 is best
+        out = {}
+        for li, lid in enumerate(("a", "b")):
+            p = np.ones((2 * m, K))
+            p[1] = 0.5                      # the profiled row's best magnitude, every block
+            p[3] = 0.5 + np.asarray(diff[li])  # the nested row's best magnitude
+            out[(lid, "torque")] = p
+        return out
+    for diff, expect in (([[0.01] * K, [0.01] * K], np.inf), ([[0.01, -0.01] * 2 + [0.0], [-0.01, 0.01] * 2 + [0.0]], 0.0)):
+        pp = parts(diff)
+        sc = sum(pp.values())
+        chosen = [1] * K
+        t = _exponent_support(sc, pp, chosen, [1], m)
+        assert t == expect, (diff, t)
+    # a consistent but noisy improvement: mean 0.01, sd 0.005 over 10 blocks -> t = 0.01 / (0.005 / sqrt(10))
+    d = np.array([0.005, 0.015] * 5)
+    pp = parts([d[:K], d[K:]])
+    t = _exponent_support(sum(pp.values()), pp, [1] * K, [1], m)
+    np.testing.assert_allclose(t, 0.01 / (np.std(d, ddof=1) / np.sqrt(10)))
+
+
+def test_torque_signal_uses_logged_closed_clutch_below_the_engage_speed():
+    """A synthetic log at 3 km/h with the clutch logged closed (below the model's 4 km/h engage
+    speed): the steady intervals are in the torque mask, those logged open or below 1 km/h are not,
+    and the torque QSS runs with its lockup closed there (qss_vehicle)."""
+    from rigenergy.study.discrepancy.drive_signals import TORQUE_MIN_SPEED_MPS, qss_vehicle
+    from rigenergy.study.discrepancy.signals import _torque_mask
+
+    v = load_vehicle(ROOT / "config/vehicles/test_vehicle.yaml")
+    assert v.driveline.torque_converter.engage_speed_kmh == 4.0  # the premise: 3 km/h is below it
+    n = 300
+    t = np.arange(n) * 0.1
+    speed = np.full(n, 3.0 / 3.6)
+    speed[200:] = 0.5 / 3.6                     # crawling below the signal's lowest speed
+    lock = np.ones(n)
+    lock[100:150] = 0.0                          # logged open
+    mask = _torque_mask(t, np.zeros(n, int), lock, speed, np.full(n, 50.0), 11)
+    assert mask[20:90].all() and not mask[100:149].any() and not mask[200:].any()
+    q = qss_vehicle(v)
+    assert q.driveline.torque_converter.engage_speed_kmh * 1 / 3.6 <= TORQUE_MIN_SPEED_MPS + 1e-12
+    assert v.driveline.torque_converter.engage_speed_kmh == 4.0  # not mutated
+    from rigenergy.simulation.cycle import Cycle
+    cyc = Cycle("c", t[:100], speed[:100], np.zeros(100))
+    locked = simulate_qss(q, cyc).series["lockup_engaged"]
+    assert np.all(np.asarray(locked) == 1.0)
+    assert np.all(np.asarray(simulate_qss(v, cyc).series["lockup_engaged"]) == 0.0)

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from rigenergy.study.discrepancy.settings import CANDIDATES, SHAPE_PENALTY, Settings
+from rigenergy.study.discrepancy.settings import CANDIDATES, EXPONENT_T_MIN, SHAPE_PENALTY, Settings
 from rigenergy.study.discrepancy.chain import SOC0_BOUND_PCT, SOC0_PRIOR_SD_PCT
 from rigenergy.study.discrepancy.signals import (SIGNALS, LogInputs, block_index, noise_rms, predict, residuals,
                                                  signal_stats, soc0_window)
@@ -181,11 +181,16 @@ class Search:
         m = len(grid)
         sgrid = _shape_grid(c)
         prof = np.asarray(c.profile, float) if c.profile else None
+        nested = None
         if sgrid is not None:  # magnitude x shape on one grid, one batched evaluation (rows: shape-major)
             sc, parts = self.scores_shaped(cid, accepted, grid, sgrid, signals)
-        elif prof is not None:  # magnitude x profiled values, one batched evaluation (rows: profile-major)
-            sc, parts = self.block_scores(self.evaluate({**accepted, cid: np.tile(grid, len(prof)),
-                                                         c.profile_key: np.repeat(prof, m)}, signals), signals)
+        elif prof is not None:  # magnitude x profiled values, one batched evaluation (rows: profile-major);
+            # the nested values not in the profile are extra rows after it, for the exponent's test only
+            extra = [k for k in c.nested if k not in prof]
+            rows = np.concatenate([prof, extra])
+            sc, parts = self.block_scores(self.evaluate({**accepted, cid: np.tile(grid, len(rows)),
+                                                         c.profile_key: np.repeat(rows, m)}, signals), signals)
+            nested = [int(np.flatnonzero(rows == k)[0]) for k in c.nested]
         else:
             sc, parts = self.block_scores(self.evaluate({**accepted, cid: grid}, signals), signals)
         sc0, parts0 = self.block_scores(self.evaluate(dict(accepted), signals), signals)
@@ -194,10 +199,13 @@ class Search:
         sc0 = sc0[0]
         folds, gain = [], 0.0
         gain_parts = {key: 0.0 for key in parts}
+        n_sel = len(prof) * m if prof is not None else sc.shape[0]  # the rows a fold may choose
+        chosen = []
         for k in range(self.K):
             train = np.delete(np.arange(self.K), k)
             jt = sc[:, train].sum(axis=1)
-            b = int(np.argmin(jt))
+            b = int(np.argmin(jt[:n_sel]))
+            chosen.append(b)
             folds.append(_refine(grid, jt[(b // m) * m:(b // m + 1) * m]))
             gain += sc0[k] - sc[b, k]
             for key in parts:
@@ -206,7 +214,7 @@ class Search:
         if sgrid is None and prof is None:
             value = _refine(grid, sc.sum(axis=1))
         elif prof is not None:  # the best profiled value, the magnitude refined at it
-            j_all = sc.sum(axis=1)
+            j_all = sc[:n_sel].sum(axis=1)
             p_best = int(np.argmin(j_all)) // m
             shape = float(prof[p_best])
             value = _refine(grid, j_all[p_best * m:(p_best + 1) * m])
@@ -215,7 +223,8 @@ class Search:
             shape = float(np.exp(_refine(np.log(sgrid), prof)))
             sc_s, _ = self.block_scores(self.evaluate({**accepted, cid: grid, c.shape[0]: shape}, signals), signals)
             value = _refine(grid, sc_s.sum(axis=1))
-        if shape is not None:
+        support = _exponent_support(sc, parts, chosen, nested, m) if nested else None
+        if shape is not None and not (support is not None and support >= EXPONENT_T_MIN):
             gain -= SHAPE_PENALTY * self.s.margin  # the second parameter pays for itself
             for key in gain_parts:  # (spread over the parts by their share)
                 gain_parts[key] -= SHAPE_PENALTY * self.s.margin / len(gain_parts)
@@ -231,6 +240,8 @@ class Search:
                "gain_by_signal": by_signal, "gain_by_log": by_log, "at_bound": bool(
                    abs(value - c.bounds[0]) < 1e-3 * (c.bounds[1] - c.bounds[0])
                    or abs(value - c.bounds[1]) < 1e-3 * (c.bounds[1] - c.bounds[0]))}
+        if support is not None:
+            out["exponent_support_t"] = support
         if shape is not None:
             out["shape"] = shape
             # a time constant at either end of its grid; a profiled exponent at its upper end (the lower
@@ -239,6 +250,32 @@ class Search:
                 min(abs(np.log(shape / c.shape[1])), abs(np.log(shape / c.shape[2])))
                 < 1e-3 * np.log(c.shape[2] / c.shape[1])))
         return out
+
+
+def _exponent_support(sc: np.ndarray, parts: dict, chosen: list[int], nested: list[int], m: int) -> float:
+    """How well the held-out blocks support a profiled second parameter against its nested values
+    (``Candidate.nested``): per block (log x fold) the held-out score of the fold's choice against the
+    fold's best magnitude at each nested value (rows ``nested[i] * m ...``), and the paired t of the
+    improvement (mean over its standard error); the smallest over the nested values. A profiled
+    exponent that only refits the model error improves some blocks and not others (t near 0); one the
+    data need improves every block (measured on the variant's k = 1.5 idle loss: see
+    docs/discrepancy.md, "Twins")."""
+    K = sc.shape[1]
+    logs = sorted({lid for lid, _ in parts})
+    worst = np.inf
+    for ni in nested:
+        d = []
+        for k in range(K):
+            train = np.delete(np.arange(K), k)
+            rows = slice(ni * m, (ni + 1) * m)
+            bn = ni * m + int(np.argmin(sc[rows][:, train].sum(axis=1)))
+            for lid in logs:
+                d.append(sum(p[bn, k] - p[chosen[k], k] for (li, _), p in parts.items() if li == lid))
+        d = np.asarray(d, float)
+        sd = float(np.std(d, ddof=1)) if len(d) > 1 else 0.0
+        t = float(np.mean(d)) / (sd / np.sqrt(len(d))) if sd > 0 else (np.inf if np.mean(d) > 0 else 0.0)
+        worst = min(worst, t)
+    return float(worst)
 
 
 #: Predictions the residuals of a signal need besides the signal itself.

@@ -19,8 +19,16 @@ from rigenergy.parameters.vehicle import batched, get_value, with_values
 from rigenergy.simulation.qss import simulate_qss
 from rigenergy.study.discrepancy.settings import IDLE_EXPONENT_KEY
 from rigenergy.study.estimation.transmission import TransmissionProblem
+from rigenergy.units import KMH
 
 # ``log`` below is a prepared log, signals.LogInputs (not imported: signals imports this module)
+
+#: The lowest interval speed (m/s, 1 km/h) at which the torque signal compares a closed-clutch
+#: interval: the log's clutch state says where the lockup is closed, not the model's engage speed
+#: (a machine may keep it closed down to 2-2.5 km/h; the variant rig opens it below 2 km/h, the own
+#: rig below 2.5). The QSS behind the torque signal is therefore run with its lockup closed from
+#: this speed on (:func:`qss_vehicle`).
+TORQUE_MIN_SPEED_MPS = 1.0 / 3.6
 
 TORQUE_PARAMS = {"coulomb_friction": "driveline.transmission.coulomb_friction_Nm",
                  "viscous_friction": "driveline.transmission.viscous_friction_Nms",
@@ -59,13 +67,25 @@ def torque_signal(log, values: dict, nb: int) -> np.ndarray:
     return _qss_torque(log, base, nb) + _idle_loss_power_torque(log, values, nb)
 
 
+def qss_vehicle(vehicle):
+    """``vehicle`` as the torque signal's QSS sees it: its lockup clutch closed at and above
+    :data:`TORQUE_MIN_SPEED_MPS` (the signal's mask takes the clutch state from the log; the model's
+    engage speed is a control threshold, not where the clutch of a logged machine is closed)."""
+    tc = vehicle.driveline.torque_converter
+    if tc is None or tc.engage_speed_kmh * KMH <= TORQUE_MIN_SPEED_MPS:
+        return vehicle
+    low = TORQUE_MIN_SPEED_MPS / KMH
+    return with_values(vehicle, {"driveline.torque_converter.engage_speed_kmh": low,
+                                 "driveline.torque_converter.disengage_speed_kmh": min(tc.disengage_speed_kmh, low)})
+
+
 def _qss_torque(log, values: dict, nb: int) -> np.ndarray:
     """:func:`torque_signal` without ``gearbox_idle_loss_power`` (the batched QSS)."""
     if nb > 1 and all(np.all(np.ravel(x) == np.ravel(x)[0]) for x in values.values()):
         # nothing varies between the rows (another candidate's grid): one row, broadcast
         one = {k: float(np.ravel(x)[0]) for k, x in values.items()}
         return np.broadcast_to(_qss_torque(log, one, 1), (nb, len(log.t) - 1))
-    v = log.vehicle
+    v = qss_vehicle(log.vehicle)
     over = {}
     for eid, name in TORQUE_PARAMS.items():
         if eid in values:

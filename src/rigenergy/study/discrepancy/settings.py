@@ -36,12 +36,23 @@ class Candidate:
     #: values (``Search.with_shapes``) and pays :data:`SHAPE_PENALTY` margins of held-out gain
     profile: tuple[float, ...] = ()
     profile_key: str = ""
+    #: profiled values at which the candidate is another one-parameter candidate's twin in its
+    #: signals (the idle loss: k = 1 a constant torque, ``gearbox_idle_loss``; k = 2 a torque
+    #: proportional to speed, ``viscous_friction`` with the clutch closed). The second parameter is
+    #: charged :data:`SHAPE_PENALTY` unless the held-out blocks support it against every one of
+    #: them (``candidates.Search._fit``, :data:`EXPONENT_T_MIN`)
+    nested: tuple[float, ...] = ()
 
 
 #: Held-out gain a candidate pays per parameter beyond its magnitude, in margins (the margin is the
 #: gain an effect-free log's best one-parameter fit reaches at most, times two: a second parameter
 #: may buy about as much again).
 SHAPE_PENALTY = 1.0
+#: A profiled second parameter is supported by the data (and pays no :data:`SHAPE_PENALTY`) when its
+#: held-out improvement over each ``Candidate.nested`` value, per block (log x fold), has a mean
+#: above this many standard errors: a paired test over the cross-validation's blocks, which charge the
+#: fitted exponent already (a one-sided t of 3 over 10 blocks: p < 1 %).
+EXPONENT_T_MIN = 3.0
 #: Key of the RC pair's fitted time constant in the effect values (s).
 RC_TAU_KEY = "rc_polarisation_tau_s"
 #: Key of the idle loss's fitted speed exponent k in the effect values.
@@ -68,7 +79,7 @@ CANDIDATES: dict[str, Candidate] = {c.id: c for c in [
     # --- drive side ---
     Candidate("grade_bias", (-3.0, 3.0), ("torque",)),
     Candidate("gearbox_idle_loss_power", (0.0, 20.0), ("torque",), profile=IDLE_LOSS_EXPONENTS[1:],
-              profile_key=IDLE_EXPONENT_KEY),
+              profile_key=IDLE_EXPONENT_KEY, nested=(1.0, 2.0)),
     Candidate("lockup_slip", (0.0, 0.1), ("lockup_speed",)),
 ]}
 for _c in CANDIDATES.values():

@@ -35,7 +35,8 @@ from rigenergy.parameters.effects import HYSTERESIS_RATE_PER_AH, LOW_SOC_KNEE_PC
 from rigenergy.parameters.vehicle import Vehicle
 from rigenergy.simulation.cycle import Cycle
 from rigenergy.study.discrepancy.chain import SOC0_WINDOW_S, bms_model, ocv_slope_V_per_pct, profile_offset
-from rigenergy.study.discrepancy.drive_signals import lockup_speed_signal, speed_signal, torque_signal
+from rigenergy.study.discrepancy.drive_signals import (TORQUE_MIN_SPEED_MPS, lockup_speed_signal, speed_signal,
+                                                       torque_signal)
 from rigenergy.study.discrepancy.settings import RC_TAU_KEY, Settings
 from rigenergy.study.estimation.transmission import transmission_data
 from rigenergy.study.ingest.kind import log_source
@@ -195,15 +196,17 @@ def _bms_inputs(t, dt, reset, seg_start, still, gap_charge, cur, vehicle: Vehicl
     return bms_step, gain, basis[0]
 
 
-def _torque_mask(t, seg, lock, speed, torque_raw, vehicle: Vehicle, smooth_samples: int) -> np.ndarray:
-    """The intervals the quasi-static torque is compared on: clutch closed above the engage speed,
-    within one segment, measured torque at both ends, and steady driving."""
+def _torque_mask(t, seg, lock, speed, torque_raw, smooth_samples: int) -> np.ndarray:
+    """The intervals the quasi-static torque is compared on: clutch closed (as logged) at and above
+    :data:`~rigenergy.study.discrepancy.drive_signals.TORQUE_MIN_SPEED_MPS`, within one segment,
+    measured torque at both ends, and steady driving. Not above the model's engage speed: where the
+    machine keeps the clutch closed below it (a lockup released by turbine speed, or the hysteresis
+    of a speed threshold) the slow closed-clutch intervals are the torque's lowest speeds -- what
+    separates a loss that grows with speed from a constant force (docs/discrepancy.md, "Twins")."""
     lock_iv = (lock[:-1] > 0.5) & (lock[1:] > 0.5)
     v_iv = 0.5 * (speed[1:] + speed[:-1])
-    tc = vehicle.driveline.torque_converter
-    engage = float(tc.engage_speed_kmh) / KMH_PER_MPS if tc else 0.0
     ok_t = np.isfinite(torque_raw[:-1]) & np.isfinite(torque_raw[1:])
-    tq_mask = lock_iv & (v_iv >= engage + 0.1) & (seg[1:] == seg[:-1]) & ok_t
+    tq_mask = lock_iv & (v_iv >= TORQUE_MIN_SPEED_MPS) & (seg[1:] == seg[:-1]) & ok_t
     tq_mask &= np.diff(t) < 0.15
     # steady driving only: transients (launches, lock-ups, the driver's corrections) are where a
     # quasi-static model of a dynamic drive differs most, and every candidate acts in steady state
@@ -267,7 +270,7 @@ def prepare_log(table, vehicle: Vehicle, log_id: str, settings: Settings = Setti
     blocks = np.minimum((np.arange(n) * settings.n_blocks) // max(n, 1), settings.n_blocks - 1)
     # quasi-static torque on closed-clutch intervals
     cyc = Cycle(log_id, t, speed, grade)
-    tq_mask = _torque_mask(t, seg, lock, speed, raw["motor_torque_Nm"], vehicle, settings.smooth_samples)
+    tq_mask = _torque_mask(t, seg, lock, speed, raw["motor_torque_Nm"], settings.smooth_samples)
     tq_measured = 0.5 * (motor_t[1:] + motor_t[:-1])
     masks = {"voltage": ok_bat & np.isfinite(raw["battery_soc_pct"]), "soc": np.isfinite(raw["battery_soc_pct"]),
              "current": ok_bat & np.isfinite(raw["motor_torque_Nm"]) & np.isfinite(raw["motor_speed_rpm"]),
