@@ -408,13 +408,13 @@ def test_exponent_support_is_a_paired_test_over_the_blocks():
     for diff, expect in (([[0.01] * K, [0.01] * K], np.inf), ([[0.01, -0.01] * 2 + [0.0], [-0.01, 0.01] * 2 + [0.0]], 0.0)):
         pp = parts(diff)
         sc = sum(pp.values())
-        chosen = [1] * K
-        t = _exponent_support(sc, pp, chosen, [1], m)
+        chosen = [(np.array([1]), np.ones(1))] * K  # the profiled row's magnitude 1 (a grid end: no interpolation)
+        t = _exponent_support(sc, pp, chosen, [1], np.array([0.0, 1.0]))
         assert t == expect, (diff, t)
     # a consistent but noisy improvement: mean 0.01, sd 0.005 over 10 blocks -> t = 0.01 / (0.005 / sqrt(10))
     d = np.array([0.005, 0.015] * 5)
     pp = parts([d[:K], d[K:]])
-    t = _exponent_support(sum(pp.values()), pp, [1] * K, [1], m)
+    t = _exponent_support(sum(pp.values()), pp, [(np.array([1]), np.ones(1))] * K, [1], np.array([0.0, 1.0]))
     np.testing.assert_allclose(t, 0.01 / (np.std(d, ddof=1) / np.sqrt(10)))
 
 
@@ -443,3 +443,22 @@ def test_torque_signal_uses_logged_closed_clutch_below_the_engage_speed():
     locked = simulate_qss(q, cyc).series["lockup_engaged"]
     assert np.all(np.asarray(locked) == 1.0)
     assert np.all(np.asarray(simulate_qss(v, cyc).series["lockup_engaged"]) == 0.0)
+
+
+def test_a_fold_is_scored_at_its_refined_value():
+    """Held-out scores quadratic in the magnitude (synthetic: (x - 0.3)^2 on a grid of step 1): the
+    fold's value is the parabola's minimum 0.3 and its held-out score read there is 0, not the
+    nearest grid value's 0.09; at a grid end the grid value itself."""
+    from rigenergy.study.discrepancy.candidates import _best_row, _fold_choice
+
+    grid = np.arange(-3.0, 4.0)
+    y = (grid - 0.3) ** 2
+    x, rows, w = _fold_choice(grid, y, 0)
+    np.testing.assert_allclose(x, 0.3)
+    np.testing.assert_allclose(w @ y[rows], 0.0, atol=1e-12)
+    x, rows, w = _fold_choice(grid, (grid - 5.0) ** 2, 0)
+    assert x == 3.0 and list(rows) == [6] and list(w) == [1.0]
+    # two rows: the second's grid minimum is higher (0.25 against 0.09) but its refined one lower
+    two = np.concatenate([(grid - 0.3) ** 2 + 0.05, (grid - 0.5) ** 2])
+    x, rows, w = _best_row(grid, two, 2)
+    assert rows[0] >= len(grid) and abs(x - 0.5) < 1e-12

@@ -204,26 +204,24 @@ class Search:
         for k in range(self.K):
             train = np.delete(np.arange(self.K), k)
             jt = sc[:, train].sum(axis=1)
-            b = int(np.argmin(jt[:n_sel]))
-            chosen.append(b)
-            folds.append(_refine(grid, jt[(b // m) * m:(b // m + 1) * m]))
-            gain += sc0[k] - sc[b, k]
+            x, rows, w = _best_row(grid, jt, n_sel // m)
+            chosen.append((rows, w))
+            folds.append(x)
+            gain += sc0[k] - float(w @ sc[rows, k])
             for key in parts:
-                gain_parts[key] += parts0[key][0, k] - parts[key][b, k]
+                gain_parts[key] += parts0[key][0, k] - float(w @ parts[key][rows, k])
         shape = None
         if sgrid is None and prof is None:
             value = _refine(grid, sc.sum(axis=1))
         elif prof is not None:  # the best profiled value, the magnitude refined at it
-            j_all = sc[:n_sel].sum(axis=1)
-            p_best = int(np.argmin(j_all)) // m
-            shape = float(prof[p_best])
-            value = _refine(grid, j_all[p_best * m:(p_best + 1) * m])
+            value, rows, _ = _best_row(grid, sc.sum(axis=1), n_sel // m)
+            shape = float(prof[int(rows[0]) // m])
         else:  # the shape refined by a parabola in its logarithm, then the magnitude at that shape
             prof = sc.sum(axis=1).reshape(len(sgrid), m).min(axis=1)
             shape = float(np.exp(_refine(np.log(sgrid), prof)))
             sc_s, _ = self.block_scores(self.evaluate({**accepted, cid: grid, c.shape[0]: shape}, signals), signals)
             value = _refine(grid, sc_s.sum(axis=1))
-        support = _exponent_support(sc, parts, chosen, nested, m) if nested else None
+        support = _exponent_support(sc, parts, chosen, nested, grid) if nested else None
         if shape is not None and not (support is not None and support >= EXPONENT_T_MIN):
             gain -= SHAPE_PENALTY * self.s.margin  # the second parameter pays for itself
             for key in gain_parts:  # (spread over the parts by their share)
@@ -252,25 +250,61 @@ class Search:
         return out
 
 
-def _exponent_support(sc: np.ndarray, parts: dict, chosen: list[int], nested: list[int], m: int) -> float:
+def _fold_choice(grid: np.ndarray, jt: np.ndarray, r0: int) -> tuple[float, np.ndarray, np.ndarray]:
+    """A fold's magnitude in the grid row starting at ``r0`` of the training scores ``jt``: the
+    parabola-refined minimiser x (:func:`_refine`), and how its held-out score is read from the
+    grid's: rows and weights of the quadratic (Lagrange) interpolation through the grid values around
+    the minimum -- exact where the block sums of squares are quadratic in the magnitude (every
+    candidate linear in it), so a fold is scored at its fitted value, not at the nearest grid value
+    (a grade bias's grid step is 0.2 %-points, about 5 N m at the motor). At the grid's ends: that
+    grid value."""
+    m = len(grid)
+    j = int(np.argmin(jt[r0:r0 + m]))
+    x = _refine(grid, jt[r0:r0 + m])
+    if not 0 < j < m - 1:
+        return x, np.array([r0 + j]), np.ones(1)
+    g = grid[j - 1:j + 2]
+    w = np.array([(x - g[1]) * (x - g[2]) / ((g[0] - g[1]) * (g[0] - g[2])),
+                  (x - g[0]) * (x - g[2]) / ((g[1] - g[0]) * (g[1] - g[2])),
+                  (x - g[0]) * (x - g[1]) / ((g[2] - g[0]) * (g[2] - g[1]))])
+    return x, np.arange(r0 + j - 1, r0 + j + 2), w
+
+
+def _best_row(grid: np.ndarray, jt: np.ndarray, n_rows: int) -> tuple[float, np.ndarray, np.ndarray]:
+    """:func:`_fold_choice` in the best of the first ``n_rows`` grid rows of ``jt`` (a second
+    parameter's values, row-major), judged by the interpolated score at each row's refined magnitude
+    (not by the rows' grid minima: with a step of 0.67 N m the idle loss's grid preferred k = 1.25 to
+    the true 1.5 by where 5.0 N m fell between grid values)."""
+    m = len(grid)
+    best = None
+    for r in range(n_rows):
+        x, rows, w = _fold_choice(grid, jt, r * m)
+        v = float(w @ jt[rows])
+        if best is None or v < best[0]:
+            best = (v, x, rows, w)
+    return best[1], best[2], best[3]
+
+
+def _exponent_support(sc: np.ndarray, parts: dict, chosen: list, nested: list[int], grid: np.ndarray) -> float:
     """How well the held-out blocks support a profiled second parameter against its nested values
     (``Candidate.nested``): per block (log x fold) the held-out score of the fold's choice against the
-    fold's best magnitude at each nested value (rows ``nested[i] * m ...``), and the paired t of the
+    fold's best magnitude at each nested value (rows ``nested[i] * len(grid) ...``; both read as
+    :func:`_fold_choice` reads them), and the paired t of the
     improvement (mean over its standard error); the smallest over the nested values. A profiled
     exponent that only refits the model error improves some blocks and not others (t near 0); one the
     data need improves every block (measured on the variant's k = 1.5 idle loss: see
     docs/discrepancy.md, "Twins")."""
-    K = sc.shape[1]
+    K, m = sc.shape[1], len(grid)
     logs = sorted({lid for lid, _ in parts})
     worst = np.inf
     for ni in nested:
         d = []
         for k in range(K):
             train = np.delete(np.arange(K), k)
-            rows = slice(ni * m, (ni + 1) * m)
-            bn = ni * m + int(np.argmin(sc[rows][:, train].sum(axis=1)))
+            _, rn, wn = _fold_choice(grid, sc[:, train].sum(axis=1), ni * m)
+            rows, w = chosen[k]
             for lid in logs:
-                d.append(sum(p[bn, k] - p[chosen[k], k] for (li, _), p in parts.items() if li == lid))
+                d.append(sum(float(wn @ p[rn, k] - w @ p[rows, k]) for (li, _), p in parts.items() if li == lid))
         d = np.asarray(d, float)
         sd = float(np.std(d, ddof=1)) if len(d) > 1 else 0.0
         t = float(np.mean(d)) / (sd / np.sqrt(len(d))) if sd > 0 else (np.inf if np.mean(d) > 0 else 0.0)
