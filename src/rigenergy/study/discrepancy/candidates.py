@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from rigenergy.study.discrepancy.settings import CANDIDATES, SHAPE_PENALTY, Settings
+from rigenergy.study.discrepancy.settings import CANDIDATES, EXPONENT_T_MIN, SHAPE_PENALTY, Settings
 from rigenergy.study.discrepancy.chain import SOC0_BOUND_PCT, SOC0_PRIOR_SD_PCT
 from rigenergy.study.discrepancy.signals import (SIGNALS, LogInputs, block_index, noise_rms, predict, residuals,
                                                  signal_stats, soc0_window)
@@ -181,11 +181,16 @@ class Search:
         m = len(grid)
         sgrid = _shape_grid(c)
         prof = np.asarray(c.profile, float) if c.profile else None
+        nested = None
         if sgrid is not None:  # magnitude x shape on one grid, one batched evaluation (rows: shape-major)
             sc, parts = self.scores_shaped(cid, accepted, grid, sgrid, signals)
-        elif prof is not None:  # magnitude x profiled values, one batched evaluation (rows: profile-major)
-            sc, parts = self.block_scores(self.evaluate({**accepted, cid: np.tile(grid, len(prof)),
-                                                         c.profile_key: np.repeat(prof, m)}, signals), signals)
+        elif prof is not None:  # magnitude x profiled values, one batched evaluation (rows: profile-major);
+            # the nested values not in the profile are extra rows after it, for the exponent's test only
+            extra = [k for k in c.nested if k not in prof]
+            rows = np.concatenate([prof, extra])
+            sc, parts = self.block_scores(self.evaluate({**accepted, cid: np.tile(grid, len(rows)),
+                                                         c.profile_key: np.repeat(rows, m)}, signals), signals)
+            nested = [int(np.flatnonzero(rows == k)[0]) for k in c.nested]
         else:
             sc, parts = self.block_scores(self.evaluate({**accepted, cid: grid}, signals), signals)
         sc0, parts0 = self.block_scores(self.evaluate(dict(accepted), signals), signals)
@@ -194,28 +199,30 @@ class Search:
         sc0 = sc0[0]
         folds, gain = [], 0.0
         gain_parts = {key: 0.0 for key in parts}
+        n_sel = len(prof) * m if prof is not None else sc.shape[0]  # the rows a fold may choose
+        chosen = []
         for k in range(self.K):
             train = np.delete(np.arange(self.K), k)
             jt = sc[:, train].sum(axis=1)
-            b = int(np.argmin(jt))
-            folds.append(_refine(grid, jt[(b // m) * m:(b // m + 1) * m]))
-            gain += sc0[k] - sc[b, k]
+            x, rows, w = _best_row(grid, jt, n_sel // m)
+            chosen.append((rows, w))
+            folds.append(x)
+            gain += sc0[k] - float(w @ sc[rows, k])
             for key in parts:
-                gain_parts[key] += parts0[key][0, k] - parts[key][b, k]
+                gain_parts[key] += parts0[key][0, k] - float(w @ parts[key][rows, k])
         shape = None
         if sgrid is None and prof is None:
             value = _refine(grid, sc.sum(axis=1))
         elif prof is not None:  # the best profiled value, the magnitude refined at it
-            j_all = sc.sum(axis=1)
-            p_best = int(np.argmin(j_all)) // m
-            shape = float(prof[p_best])
-            value = _refine(grid, j_all[p_best * m:(p_best + 1) * m])
+            value, rows, _ = _best_row(grid, sc.sum(axis=1), n_sel // m)
+            shape = float(prof[int(rows[0]) // m])
         else:  # the shape refined by a parabola in its logarithm, then the magnitude at that shape
             prof = sc.sum(axis=1).reshape(len(sgrid), m).min(axis=1)
             shape = float(np.exp(_refine(np.log(sgrid), prof)))
             sc_s, _ = self.block_scores(self.evaluate({**accepted, cid: grid, c.shape[0]: shape}, signals), signals)
             value = _refine(grid, sc_s.sum(axis=1))
-        if shape is not None:
+        support = _exponent_support(sc, parts, chosen, nested, grid) if nested else None
+        if shape is not None and not (support is not None and support >= EXPONENT_T_MIN):
             gain -= SHAPE_PENALTY * self.s.margin  # the second parameter pays for itself
             for key in gain_parts:  # (spread over the parts by their share)
                 gain_parts[key] -= SHAPE_PENALTY * self.s.margin / len(gain_parts)
@@ -231,6 +238,8 @@ class Search:
                "gain_by_signal": by_signal, "gain_by_log": by_log, "at_bound": bool(
                    abs(value - c.bounds[0]) < 1e-3 * (c.bounds[1] - c.bounds[0])
                    or abs(value - c.bounds[1]) < 1e-3 * (c.bounds[1] - c.bounds[0]))}
+        if support is not None:
+            out["exponent_support_t"] = support
         if shape is not None:
             out["shape"] = shape
             # a time constant at either end of its grid; a profiled exponent at its upper end (the lower
@@ -239,6 +248,68 @@ class Search:
                 min(abs(np.log(shape / c.shape[1])), abs(np.log(shape / c.shape[2])))
                 < 1e-3 * np.log(c.shape[2] / c.shape[1])))
         return out
+
+
+def _fold_choice(grid: np.ndarray, jt: np.ndarray, r0: int) -> tuple[float, np.ndarray, np.ndarray]:
+    """A fold's magnitude in the grid row starting at ``r0`` of the training scores ``jt``: the
+    parabola-refined minimiser x (:func:`_refine`), and how its held-out score is read from the
+    grid's: rows and weights of the quadratic (Lagrange) interpolation through the grid values around
+    the minimum -- exact where the block sums of squares are quadratic in the magnitude (every
+    candidate linear in it), so a fold is scored at its fitted value, not at the nearest grid value
+    (a grade bias's grid step is 0.2 %-points, about 5 N m at the motor). At the grid's ends: that
+    grid value."""
+    m = len(grid)
+    j = int(np.argmin(jt[r0:r0 + m]))
+    x = _refine(grid, jt[r0:r0 + m])
+    if not 0 < j < m - 1:
+        return x, np.array([r0 + j]), np.ones(1)
+    g = grid[j - 1:j + 2]
+    w = np.array([(x - g[1]) * (x - g[2]) / ((g[0] - g[1]) * (g[0] - g[2])),
+                  (x - g[0]) * (x - g[2]) / ((g[1] - g[0]) * (g[1] - g[2])),
+                  (x - g[0]) * (x - g[1]) / ((g[2] - g[0]) * (g[2] - g[1]))])
+    return x, np.arange(r0 + j - 1, r0 + j + 2), w
+
+
+def _best_row(grid: np.ndarray, jt: np.ndarray, n_rows: int) -> tuple[float, np.ndarray, np.ndarray]:
+    """:func:`_fold_choice` in the best of the first ``n_rows`` grid rows of ``jt`` (a second
+    parameter's values, row-major), judged by the interpolated score at each row's refined magnitude
+    (not by the rows' grid minima: with a step of 0.67 N m the idle loss's grid preferred k = 1.25 to
+    the true 1.5 by where 5.0 N m fell between grid values)."""
+    m = len(grid)
+    best = None
+    for r in range(n_rows):
+        x, rows, w = _fold_choice(grid, jt, r * m)
+        v = float(w @ jt[rows])
+        if best is None or v < best[0]:
+            best = (v, x, rows, w)
+    return best[1], best[2], best[3]
+
+
+def _exponent_support(sc: np.ndarray, parts: dict, chosen: list, nested: list[int], grid: np.ndarray) -> float:
+    """How well the held-out blocks support a profiled second parameter against its nested values
+    (``Candidate.nested``): per block (log x fold) the held-out score of the fold's choice against the
+    fold's best magnitude at each nested value (rows ``nested[i] * len(grid) ...``; both read as
+    :func:`_fold_choice` reads them), and the paired t of the
+    improvement (mean over its standard error); the smallest over the nested values. A profiled
+    exponent that only refits the model error improves some blocks and not others (t near 0); one the
+    data need improves every block (measured on the variant's k = 1.5 idle loss: see
+    docs/discrepancy.md, "Twins")."""
+    K, m = sc.shape[1], len(grid)
+    logs = sorted({lid for lid, _ in parts})
+    worst = np.inf
+    for ni in nested:
+        d = []
+        for k in range(K):
+            train = np.delete(np.arange(K), k)
+            _, rn, wn = _fold_choice(grid, sc[:, train].sum(axis=1), ni * m)
+            rows, w = chosen[k]
+            for lid in logs:
+                d.append(sum(float(wn @ p[rn, k] - w @ p[rows, k]) for (li, _), p in parts.items() if li == lid))
+        d = np.asarray(d, float)
+        sd = float(np.std(d, ddof=1)) if len(d) > 1 else 0.0
+        t = float(np.mean(d)) / (sd / np.sqrt(len(d))) if sd > 0 else (np.inf if np.mean(d) > 0 else 0.0)
+        worst = min(worst, t)
+    return float(worst)
 
 
 #: Predictions the residuals of a signal need besides the signal itself.
