@@ -26,8 +26,15 @@ from rigenergy.numerics import jit
 
 jit.register()  # the kernel below calls component functions compiled (numerics.jit)
 
+# The helpers below are plain njit functions, not inline="always": numba's IR inlining copied
+# _start (twice _sample, each n_sub _step, each up to three pump lookups) into the four rows of
+# simulate, and the cold compile of the estimation took 34 s of CPU (measured 2026-12-18, empty
+# NUMBA_CACHE_DIR, rigenergy estimate-transmission on tv-track-01: 36.0 s against 3.3 s now);
+# LLVM still inlines what pays, the warm command is as fast (0.95 s CPU both) and every number
+# of estimate.json is the same.
 
-@numba.njit(cache=True, inline="always")
+
+@numba.njit(cache=True)
 def _substep(w, h_j, tc, nu, torque, w_t, xi_uniform, rho_d5):
     """One explicit-Euler substep of the pump speed (open converter, friction, inertia);
     ``h_j`` = substep / (J + J_rotor), divided once per parameter row, not per substep."""
@@ -39,7 +46,7 @@ def _substep(w, h_j, tc, nu, torque, w_t, xi_uniform, rho_d5):
     return w
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True)
 def _step(w, h_j, tc, nu, torque, w_t, xi_uniform, rho_d5, heun):
     """One substep: explicit Euler, or Heun (Euler predictor, trapezoid corrector; the pump does not
     turn back, so both stages are floored at 0)."""
@@ -54,7 +61,7 @@ def _step(w, h_j, tc, nu, torque, w_t, xi_uniform, rho_d5, heun):
     return w if w > 0.0 else 0.0
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True)
 def _sample(w, h_j, tc, nu, torque, w_t, n_sub, xi_uniform, rho_d5, heun):
     """(speed at the sample's end, the sample's mean): left sum (Euler) or trapezoid (Heun)."""
     acc = 0.5 * w if heun else 0.0
@@ -69,7 +76,7 @@ def _sample(w, h_j, tc, nu, torque, w_t, n_sub, xi_uniform, rho_d5, heun):
     return w, acc / n_sub
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True)
 def _start(m0, h_j, tc, nu, torque, w_t, n_sub, xi_uniform, rho_d5, heun, iterations):
     """The pump speed at the start of an interval's first sample: its measured mean ``m0``
     (``iterations`` 0), or the speed whose simulated mean over that sample is ``m0``: a first step
