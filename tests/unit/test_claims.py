@@ -97,6 +97,10 @@ def test_ddp_narrative_states_the_profile_against_limits_and_reference():
     assert "drives at the speed limits" in n["sentence"] and "faster downhill" not in n["sentence"]
     assert "does not bind" in n["sentence"] and "12.1 %" in n["sentence"]
     assert "dips to 6.5 km/h" in n["sentence"] and "coasts" in n["sentence"]
+    assert "on both sides of it the vehicle coasts" in n["sentence"] and "after it, it" not in n["sentence"]
+    dip2 = dict(dip, motor_after="driving")
+    n2 = claims.ddp_narrative(_ddp((7.95, 9.88, 7.99, 9.88), (0.99, 0.94, 0.995, 0.95), boundaries=[dip2]))
+    assert "before it the vehicle coasts" in n2["sentence"] and "after it, it drives" in n2["sentence"]
     # traction only, slower than the limits: the per-section speeds and the comparisons
     n = claims.ddp_narrative(_ddp((5.21, 4.67, 5.07, 4.65), (0, 0, 0, 0), binds=True, aux=False))
     assert n["mode"] == "below_limits"

@@ -150,10 +150,13 @@ def _dip_reason(b: Mapping) -> str:
     before, after = b.get("motor_before"), b.get("motor_after")
     down = b["grade_after_pct"] < b["grade_before_pct"]
     s = []
-    if before:
-        s.append(f"before it the vehicle {_MOTOR[before]}")
-    if after:
-        s.append(f"after it, it {_MOTOR[after]}")
+    if before and before == after:
+        s.append(f"on both sides of it the vehicle {_MOTOR[before]}")
+    else:
+        if before:
+            s.append(f"before it the vehicle {_MOTOR[before]}")
+        if after:
+            s.append(f"after it, it {_MOTOR[after]}")
     text = ", ".join(s) or "the motor state does not change"
     if down and before == "coasting":
         text += ("; the kinetic energy pays the rolling resistance and the steeper descent gives the speed back, "
