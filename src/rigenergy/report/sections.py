@@ -43,7 +43,8 @@ PARAMETER_SYMBOLS = {"inertia_kgm2": "J", "coulomb_friction_Nm": "T_c", "viscous
 NO_GAIN = 1e-6
 
 SIGNAL_LABELS = {"voltage": "battery voltage (V)", "soc": "SOC (%-points)", "current": "battery current (A)",
-                 "torque": "motor torque (N m)", "motor_speed": "motor speed, clutch open (rad/s)"}
+                 "torque": "motor torque (N m)", "motor_speed": "motor speed, clutch open (rad/s)",
+                 "lockup_speed": "motor speed, lockup closed (rad/s)"}
 
 
 def figure_key(path) -> str:
