@@ -49,7 +49,7 @@ def both(vehicle, cycle, **kw):
 @pytest.mark.parametrize("cname", ["boomer_ramp.yaml", "slope_route.yaml"])
 def test_compiled_agrees_with_numpy_on_the_duties(vehicles, cycles, vname, cname):
     a, b = both(vehicles[vname], cycles[cname])
-    assert list(b.series) == list(SERIES_NAMES)
+    assert list(b.series) == list(SERIES_NAMES) and list(a.series) == list(SERIES_NAMES)
     assert_engines_agree(a, b)
     assert b.meta["engine"] == "compiled" and b.meta["soc_iterations"] == 1
 

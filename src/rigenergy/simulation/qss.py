@@ -445,11 +445,17 @@ def _series(st: _State, keep=None) -> dict:
         "motor_torque_exceeded": exceeded,
         "battery_current_exceeded": lambda: ((st.current > st.i_hi + 1e-9) | (st.current < st.i_lo - 1e-9)).astype(float),
     })
-    names = make if keep is None else keep
-    unknown = [k for k in names if k not in make]
+    return {k: make[k]() for k in _kept(keep)}
+
+
+def _kept(keep) -> tuple:
+    """The series a result holds, in :data:`SERIES_NAMES` order: all of them, or the ``keep`` ones
+    (both engines; an unknown name raises)."""
+    names = SERIES_NAMES if keep is None else tuple(keep)
+    unknown = [k for k in names if k not in SERIES_NAMES]
     if unknown:
-        raise KeyError(f"simulate_qss(keep=...): unknown series {unknown}; expected some of {sorted(make)}")
-    return {k: make[k]() for k in names}
+        raise KeyError(f"simulate_qss(keep=...): unknown series {unknown}; expected some of {sorted(SERIES_NAMES)}")
+    return names
 
 
 def _simulate_compiled(vehicle: Vehicle, cycle: Cycle, battery_temperature_C, soc0_pct, keep) -> SimulationResult:
@@ -462,10 +468,7 @@ def _simulate_compiled(vehicle: Vehicle, cycle: Cycle, battery_temperature_C, so
         raise ValueError("simulate_qss(engine='compiled'): expected one battery temperature (a number), "
                          f"got an array of shape {np.shape(temp)}; use engine='numpy' for a temperature series")
     soc0 = b.initial_soc_pct if soc0_pct is None else soc0_pct
-    names = SERIES_NAMES if keep is None else tuple(keep)
-    unknown = [k for k in names if k not in SERIES_NAMES]
-    if unknown:
-        raise KeyError(f"simulate_qss(keep=...): unknown series {unknown}; expected some of {sorted(SERIES_NAMES)}")
+    names = _kept(keep)
     n_b = qss_kernel.memo(vehicle, "batch_size", lambda: batch_size(vehicle))
     if n_b is None and np.size(soc0) > 1:
         n_b = np.size(soc0)
