@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import copy
+import functools
 import math
 from importlib import resources
 from pathlib import Path
@@ -78,17 +79,13 @@ def _with_defaults(validator_class):
     return jsonschema.validators.extend(validator_class, {"properties": set_defaults})
 
 
-_VALIDATOR: list = []
-
-
+@functools.cache
 def _validator_class():
     """jsonschema's draft 2020-12 validator that fills defaults; jsonschema is imported on first use
     (valid files of the packaged schemas never need it: :mod:`rigenergy.io.schema_fast`)."""
-    if not _VALIDATOR:
-        import jsonschema
+    import jsonschema
 
-        _VALIDATOR.append(_with_defaults(jsonschema.Draft202012Validator))
-    return _VALIDATOR[0]
+    return _with_defaults(jsonschema.Draft202012Validator)
 
 
 def schema_file(uri: str) -> dict:
