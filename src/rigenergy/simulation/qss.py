@@ -461,6 +461,7 @@ def _kept(keep) -> tuple:
 def _simulate_compiled(vehicle: Vehicle, cycle: Cycle, battery_temperature_C, soc0_pct, keep) -> SimulationResult:
     """``engine="compiled"``: the kernel's series plus the cycle-level and constant ones."""
     from rigenergy.simulation import qss_kernel  # numba only where the compiled engine runs
+    from rigenergy.simulation.qss_pack import cycle_arrays, memo
 
     b = vehicle.battery
     temp = b.temperature_C if battery_temperature_C is None else battery_temperature_C
@@ -469,25 +470,47 @@ def _simulate_compiled(vehicle: Vehicle, cycle: Cycle, battery_temperature_C, so
                          f"got an array of shape {np.shape(temp)}; use engine='numpy' for a temperature series")
     soc0 = b.initial_soc_pct if soc0_pct is None else soc0_pct
     names = _kept(keep)
-    n_b = qss_kernel.memo(vehicle, "batch_size", lambda: batch_size(vehicle))
+    n_b = memo(vehicle, "batch_size", lambda: batch_size(vehicle))
     if n_b is None and np.size(soc0) > 1:
         n_b = np.size(soc0)
-    arrays = qss_kernel.cycle_arrays(cycle)
+    arrays = cycle_arrays(cycle)
     series, extra = qss_kernel.run(vehicle, arrays, cycle.name, n_b, names, _needs_forward(keep), float(temp), soc0)
-    shape = (len(arrays[0]),) if n_b is None else (n_b, len(arrays[0]))
-    aux = np.broadcast_to(np.asarray(vehicle.aux_power_W, dtype=float), shape)
-    other = {"aux_power_W": lambda: aux,
-             "loss_dcdc_W": lambda: np.broadcast_to(
-                 auxiliary_battery_power_W(vehicle.aux_power_W, vehicle.dcdc_efficiency), shape) - aux,
-             "speed_mps": lambda: np.broadcast_to(arrays[0], shape),
-             "accel_mps2": lambda: np.broadcast_to(arrays[1], shape),
-             "grade": lambda: np.broadcast_to(arrays[2], shape)}
-    out = {k: series[k] if k in series else (other[k]() if k in other else np.zeros(shape)) for k in names}
+    const = _constant_series(vehicle, cycle, arrays, n_b)
+    out = {k: series[k] if k in series else const(k) for k in names}
+    meta = dict(memo(vehicle, "meta", lambda: _compiled_meta(vehicle, extra)), soc0_pct=soc0)
+    return SimulationResult("qss", vehicle, cycle.name, cycle.time_s[:-1], arrays[3], out, meta)
+
+
+def _compiled_meta(vehicle: Vehicle, extra: dict) -> dict:
+    """The compiled result's metadata that depends on the vehicle alone."""
     topo = extra["topo"]
-    meta = dict(n_motors=topo.n_motors, configuration=topo.configuration, soc_iterations=1, soc0_pct=soc0,
+    return dict(n_motors=topo.n_motors, configuration=topo.configuration, soc_iterations=1,
                 equivalent_mass_kg=vehicle.mass_kg + wheel_equivalent_mass_kg(vehicle)
                 + driveline_equivalent_mass_kg(vehicle), motor_map=extra["emap"], engine="compiled")
-    return SimulationResult("qss", vehicle, cycle.name, cycle.time_s[:-1], arrays[3], out, meta)
+
+
+def _constant_series(vehicle: Vehicle, cycle: Cycle, arrays, n_b):
+    """``name -> array`` for the compiled result's series the kernel does not write: the cycle's
+    (speed, acceleration, grade), the auxiliaries' and the DC-DC's (constant over the cycle) and
+    the zero losses of the stages the driveline lacks. Read-only views, made once per cycle object
+    and auxiliary load (:func:`rigenergy.simulation.qss_pack.memo`) when the load is one number;
+    the numpy engine's zero losses are writeable arrays, these are not."""
+    from rigenergy.simulation.qss_pack import memo
+
+    shape = (len(arrays[0]),) if n_b is None else (n_b, len(arrays[0]))
+    aux, aux_bat = vehicle.aux_power_W, auxiliary_battery_power_W(vehicle.aux_power_W, vehicle.dcdc_efficiency)
+
+    def make():
+        a = np.asarray(aux, dtype=float)
+        return {"aux_power_W": np.broadcast_to(a, shape), "loss_dcdc_W": np.broadcast_to(aux_bat - a, shape),
+                "speed_mps": np.broadcast_to(arrays[0], shape), "accel_mps2": np.broadcast_to(arrays[1], shape),
+                "grade": np.broadcast_to(arrays[2], shape), None: np.broadcast_to(np.zeros(()), shape)}
+
+    if np.ndim(aux) == 0:
+        table = memo(cycle, ("constant series", n_b, float(aux), float(aux_bat)), make)
+    else:
+        table = make()
+    return lambda name: table.get(name, table[None])
 
 
 def _current(p_bat, ocv, rr, cycle, branch_out):

@@ -9,14 +9,18 @@ pass evaluated at the converged SOC (the same branch, converter, envelope, regen
 limits, the same bisection of the regen torque where the pack cannot take the power). The two
 engines therefore agree to within the numpy engine's SOC tolerance (docs/model.md).
 
+A batch runs its rows in parallel (:func:`run_batch`). A single run uses both cores when the
+machine has two (:func:`run_row_shared`, with :func:`claim_chunks` on the helper thread of
+:mod:`rigenergy.numerics.worker`): the SOC-independent work of the chunks is shared, the SOC
+recursion stays on the caller's thread, and the series are bit for bit those of the serial
+:func:`run_row` (``RIGENERGY_THREADS=1``).
+
 Every equation is a component function compiled into the kernel (``rigenergy.numerics.jit``);
 this module holds only the order of the calculation (that of :mod:`rigenergy.simulation.qss`).
 It imports numba: it is imported only when the compiled engine is asked for.
 """
 
 from __future__ import annotations
-
-import weakref
 
 import numba
 import numpy as np
@@ -28,23 +32,14 @@ from rigenergy.components import torque_converter as tcm
 from rigenergy.components.chassis import (aerodynamic_force_N, grade_force_N, road_load_terms_N, rolling_force_N,
                                           wheel_force_N)
 from rigenergy.components.power_electronics import dc_power_W
-from rigenergy.numerics import jit
+from rigenergy.numerics import atomic, jit, worker
 from rigenergy.numerics.interp import interp_scalar
 from rigenergy.simulation.dynamic_kernel import _bilinear
+from rigenergy.simulation.qss_pack import PARAMS, _parameters, memo
 from rigenergy.units import S_PER_H
 
 jit.register()  # the component functions below are compiled into the kernel (numerics.jit)
 
-# per-row parameter columns (one row per parameter set of a batch)
-PARAMS = ("mass_kg", "rolling_resistance", "air_density_kgm3", "frontal_area_m2", "drag_coefficient",
-          "gravity_mps2", "wheel_radius_m", "wheel_equivalent_mass_kg", "n_stages",
-          "s1_ratio", "s1_eta", "s1_idle_a", "s1_idle_b", "s2_ratio", "s2_eta", "s2_idle_a", "s2_idle_b",
-          "branch_ratio", "has_tc", "engage_mps", "tc_rho_d5", "j_motor_side_kgm2", "central",
-          "coulomb_Nm", "viscous_Nms", "t_max_Nm", "p_max_W", "w_max_radps", "kc", "ki", "kw", "c0",
-          "eta_inv", "p_aux_bat_W", "n_series", "n_parallel", "r_factor", "capacity_Ah", "soc0_pct",
-          "soc_regen_max_pct", "fc_temperature", "fd_temperature", "i_discharge_cell_A", "i_charge_cell_A",
-          "u_min_cell_V", "u_max_cell_V")
-_P = {name: i for i, name in enumerate(PARAMS)}
 # the column numbers as module constants (numba reads them as compile-time constants)
 (P_MASS_KG, P_ROLLING_RESISTANCE, P_AIR_DENSITY_KGM3, P_FRONTAL_AREA_M2, P_DRAG_COEFFICIENT, P_GRAVITY_MPS2,
  P_WHEEL_RADIUS_M, P_WHEEL_EQUIVALENT_MASS_KG, P_N_STAGES, P_S1_RATIO, P_S1_ETA, P_S1_IDLE_A, P_S1_IDLE_B,
@@ -316,11 +311,13 @@ def _soc_pass(p, nb, v_c, dt, k0, k1, o, bt, has_bms_soc, mt, sa, cy, out, slot,
         p_bat = cy[CY_P_BAT, j]
         if not (soc < p[P_SOC_REGEN_MAX_PCT] or not moving):
             p_bat = _no_regen(p, nb, sa, j, mt)
+            status[5] += 1.0
         if p_bat < 0.0:
             i_min = _charge_limit_at(soc, ocv, rr, p, bt, has_bms_soc)
             p_min = bat.power_at_current_W(ocv, rr, i_min)
             if p_bat < p_min - 1e-9:  # regeneration beyond what the pack accepts
                 p_bat = _limit_regen(p, nb, sa, j, p_min, mt)
+                status[5] += 1.0
         disc = bat.power_discriminant(p_bat, ocv, rr)
         if disc < 0.0:
             status[0] = k + 1
@@ -452,106 +449,68 @@ def run_batch(P, shares, v_c, a_c, g_c, dt, bt, has_bms_soc, tc, mt, slot, forwa
         run_row(r, P[r], shares, v_c, a_c, g_c, dt, bt, has_bms_soc, tc, mt, slot, forward, out, sa, cy, status[r])
 
 
+# A single run on two cores (:func:`run_row_shared` on the caller's thread, :func:`claim_chunks` on
+# the helper thread of :mod:`rigenergy.numerics.worker`): the scratch spans the cycle, and both
+# threads claim chunks (``ctl[0]``, atomic) for the SOC-independent pass and, speculatively, the
+# forward accounting at the torques with regeneration allowed; a claimer sets the chunk's flag
+# ``ctl[CTL_DONE + c]`` (release) once its results are written. The caller takes the chunks in
+# order: it claims work itself while the next chunk is not ready, then runs the chunk's SOC
+# recursion, and its forward accounting again only if the recursion changed a torque in it (a SOC
+# rule applied: ``status[5]`` counts them). Every value is computed by the same functions in the
+# same order as in :func:`run_row`, whichever thread computes it: the series are bit for bit the
+# serial ones, and the caller never waits for a helper that has not started.
+CTL_DONE = 8  # the flags start a cache line after the counter (no false sharing with the claims)
+
+
+@numba.njit(cache=True, nogil=True, _nrt=False, error_model="numpy")
+def claim_chunks(p, shares, v_c, a_c, g_c, tc, mt, sa, cy, out, slot, forward, ctl, size, most):
+    """Claim chunks of a shared run and do their SOC-independent pass (and forward accounting)
+    until none is left, or ``most`` of them (-1: no limit); returns how many it did."""
+    n = v_c.shape[0]
+    n_chunks = (n + size - 1) // size
+    done = 0
+    while (most < 0 or done < most) and atomic.load_acquire(ctl, 0) < n_chunks:
+        c = atomic.fetch_add(ctl, 0, 1)
+        if c >= n_chunks:
+            break
+        k0, k1 = c * size, min(n, c * size + size)
+        _independent(p, shares, v_c, a_c, g_c, k0, k1, 0, tc, mt, sa, cy, out, slot, 0)
+        if forward:
+            _forward(p, shares, v_c, k0, k1, 0, sa, cy, out, slot, 0)
+        atomic.store_release(ctl, CTL_DONE + c, 1)
+        done += 1
+    return done
+
+
+@numba.njit(cache=True, nogil=True, _nrt=False, error_model="numpy")
+def run_row_shared(p, shares, v_c, a_c, g_c, dt, bt, has_bms_soc, tc, mt, slot, forward, out, sa, cy, status, ctl,
+                   size):
+    """:func:`run_row` for one parameter set (row 0), its chunks shared with whoever runs
+    :func:`claim_chunks` on the same ``ctl`` (possibly nobody); scratch ``sa``, ``cy`` span the
+    cycle."""
+    n = v_c.shape[0]
+    n_chunks = (n + size - 1) // size
+    status[3] = bat.coulomb_count_pct(p[P_SOC0_PCT], 0.0, p[P_CAPACITY_AH])
+    status[4] = 0.0
+    for c in range(n_chunks):
+        while atomic.load_acquire(ctl, CTL_DONE + c) == 0:
+            claim_chunks(p, shares, v_c, a_c, g_c, tc, mt, sa, cy, out, slot, forward, ctl, size, 1)
+        k0, k1 = c * size, min(n, c * size + size)
+        corrected = status[5]
+        if not _soc_pass(p, shares.shape[0], v_c, dt, k0, k1, 0, bt, has_bms_soc, mt, sa, cy, out, slot, 0, status):
+            atomic.fetch_add(ctl, 0, n_chunks)  # nothing more to claim
+            return
+        if forward and status[5] != corrected:
+            _forward(p, shares, v_c, k0, k1, 0, sa, cy, out, slot, 0)
+    status[0] = 0
+
+
 # ---------------------------------------------------------------------------------------- driver
-_MEMO: dict = {}
-
-
-def memo(obj, key, make):
-    """``make()``, computed once per live object ``obj`` and ``key``. For the frozen dataclasses a
-    run takes (vehicle, cycle): their fields cannot be reassigned and the library never writes
-    into their arrays, and a changed copy (``dataclasses.replace``, ``with_values``) is a new
-    object. The entry goes when ``obj`` does (weak reference). Arrays made here are read-only."""
-    ent = _MEMO.get(id(obj))
-    if ent is None or ent[0]() is not obj:
-        ref = weakref.ref(obj, lambda r, i=id(obj): _MEMO.pop(i) if _MEMO.get(i, (None,))[0] is r else None)
-        ent = _MEMO[id(obj)] = (ref, {})
-    if key not in ent[1]:
-        ent[1][key] = make()
-    return ent[1][key]
-
-
-def cycle_arrays(cycle):
-    """(mean speed, acceleration, grade, length) of the cycle's intervals, contiguous, read-only
-    (:func:`memo`)."""
-    def make():
-        out = tuple(np.ascontiguousarray(x, dtype=float) for x in
-                    (cycle.mean_speed_mps, cycle.accel_mps2, cycle.interval_grade, cycle.dt_s))
-        for a in out:
-            a.setflags(write=False)
-        return out
-    return memo(cycle, "arrays", make)
-
-
-def _column(x):
-    """A parameter: a float, or a batched (B, 1) / (B,) array as B floats."""
-    if isinstance(x, (float, int, np.floating, np.integer)):
-        return float(x)
-    return np.asarray(x, dtype=float).reshape(-1)
-
-
-def _parameters(vehicle, n: int, temperature_C, soc0_pct):
-    """(P (n, len(PARAMS)), branch shares, battery tables, BMS-SOC flag, converter tables, motor
-    tables, extras) for the kernel; every value from the component functions the numpy engine uses."""
-    from rigenergy.components.driveline import (motor_side_inertia_kgm2, topology, wheel_equivalent_mass_kg)
-    from rigenergy.components.motor import EfficiencyMap
-    from rigenergy.components.power_electronics import auxiliary_battery_power_W
-    from rigenergy.units import KMH
-
-    b = vehicle.battery
-    topo = topology(vehicle)
-    br = topo.branches[0]
-    if len(br.stages) > 2:
-        raise ValueError(f"engine='compiled': at most 2 gear stages per branch, got {len(br.stages)}")
-    emap = EfficiencyMap.from_motor(vehicle.motor)
-    factor, r_soc, r_col = bat.resistance_column(b, temperature_C)
-    fc_t, fd_t = bat.bms_current_factors(b, None, temperature_C)
-    cols = dict(mass_kg=vehicle.mass_kg, rolling_resistance=vehicle.rolling_resistance,
-                air_density_kgm3=vehicle.air_density_kgm3, frontal_area_m2=vehicle.frontal_area_m2,
-                drag_coefficient=vehicle.drag_coefficient, gravity_mps2=vehicle.gravity_mps2,
-                wheel_radius_m=vehicle.wheel_radius_m, wheel_equivalent_mass_kg=wheel_equivalent_mass_kg(vehicle),
-                n_stages=len(br.stages), branch_ratio=br.ratio, has_tc=float(topo.has_torque_converter),
-                j_motor_side_kgm2=motor_side_inertia_kgm2(vehicle),
-                central=float(vehicle.driveline.configuration == "central"),
-                t_max_Nm=emap.max_torque_Nm, p_max_W=emap.max_power_W, w_max_radps=emap.max_speed_radps,
-                kc=emap.copper_W_per_Nm2, ki=emap.iron_W_per_radps, kw=emap.windage_W_per_radps3, c0=emap.constant_W,
-                eta_inv=vehicle.inverter_efficiency,
-                p_aux_bat_W=auxiliary_battery_power_W(vehicle.aux_power_W, vehicle.dcdc_efficiency),
-                n_series=b.cells_in_series, n_parallel=b.cells_in_parallel, r_factor=factor,
-                capacity_Ah=b.capacity_Ah, soc0_pct=soc0_pct, soc_regen_max_pct=vehicle.controller.regen_soc_max_pct,
-                fc_temperature=fc_t, fd_temperature=fd_t, i_discharge_cell_A=b.cell.max_discharge_current_A,
-                i_charge_cell_A=b.cell.max_charge_current_A, u_min_cell_V=b.cell.min_voltage_V,
-                u_max_cell_V=b.cell.max_voltage_V)
-    for i, (_, gear) in enumerate(br.stages):
-        cols.update({f"s{i + 1}_ratio": gear.ratio, f"s{i + 1}_eta": gear.efficiency,
-                     f"s{i + 1}_idle_a": gear.idle_loss_W_per_radps, f"s{i + 1}_idle_b": gear.idle_loss_W_per_radps2})
-    dummy = np.array([0.0, 1.0])
-    tc = (dummy, dummy, dummy, dummy, dummy)
-    if topo.has_torque_converter:
-        tcp = vehicle.driveline.torque_converter
-        inv = tcm.inverse_table(tcp)
-        tc = (inv.h, inv.phi, inv.phi_tab, inv.psi_tab, inv.xi_tab)
-        cols.update(engage_mps=tcp.engage_speed_kmh * KMH, tc_rho_d5=tcm.rho_d5(tcp.fluid_density_kgm3, tcp.pump_diameter_m))
-    if vehicle.driveline.configuration == "central":
-        trans = vehicle.driveline.transmission
-        cols.update(coulomb_Nm=trans.coulomb_friction_Nm, viscous_Nms=trans.viscous_friction_Nms)
-    P = np.zeros((n, len(PARAMS)))
-    for name, value in cols.items():
-        P[:, _P[name]] = _column(value)
-    has_bms_soc = b.bms_soc_pct is not None
-    bms = (b.bms_soc_pct, b.bms_charge_soc_factor, b.bms_discharge_soc_factor) if has_bms_soc else (dummy,) * 3
-    bt = tuple(np.ascontiguousarray(x, dtype=float) for x in (b.ocv_soc_pct, b.ocv_cell_V, r_soc, r_col) + bms)
-    ts, tt, tz = emap.kernel_arrays()
-    mt = (np.ascontiguousarray(ts, dtype=float), np.ascontiguousarray(tt, dtype=float),
-          np.ascontiguousarray(tz, dtype=float), np.arange(len(ts)) * 1.0, np.arange(len(tt)) * 1.0,
-          emap.table_loss_W is not None)
-    shares = np.array([x.share for x in topo.branches], dtype=float)
-    tc = tuple(np.ascontiguousarray(x, dtype=float) for x in tc)
-    return P, shares, bt, has_bms_soc, tc, mt, dict(topo=topo, emap=emap, stage_names=[s for s, _ in br.stages])
-
-
 def run(vehicle, cycle_arrays, cycle_name, n_batch, names, forward: bool, temperature_C, soc0_pct):
     """Run the kernel for ``n_batch`` rows (None: unbatched) over ``cycle_arrays`` (the intervals'
-    mean speed, acceleration, grade and length); returns ({name: array} for the kernel's series
+    mean speed, acceleration, grade and length): a batch's rows in parallel, a single run shared
+    with the helper thread when one is available (:func:`rigenergy.numerics.worker.available`),
+    else serial; returns ({name: array} for the kernel's series
     among ``names`` -- stage losses under their stage names --, extras)."""
     from rigenergy.errors import BatteryLimitError
 
@@ -570,9 +529,15 @@ def run(vehicle, cycle_arrays, cycle_name, n_batch, names, forward: bool, temper
         slot[_S[k]] = j
     v_c, a_c, g_c, dt = (np.ascontiguousarray(x, dtype=float) for x in cycle_arrays)
     out = np.empty((len(kernel_names), n, len(v_c)))
-    status = np.zeros((n, 5))
-    if n == 1:
-        size = min(CHUNK, len(v_c))
+    status = np.zeros((n, 6))
+    size = max(1, min(CHUNK, len(v_c)))
+    if n == 1 and worker.available():
+        sa, cy = np.empty((N_FIELDS, len(shares), len(v_c))), np.empty((4, len(v_c)))
+        ctl = np.zeros(CTL_DONE + -(-len(v_c) // size), dtype=np.int64)
+        worker.submit(claim_chunks, (P[0], shares, v_c, a_c, g_c, tc, mt, sa, cy, out, slot, forward, ctl, size, -1))
+        run_row_shared(P[0], shares, v_c, a_c, g_c, dt, bt, has_bms_soc, tc, mt, slot, forward, out, sa, cy, status[0],
+                       ctl, size)
+    elif n == 1:
         run_row(0, P[0], shares, v_c, a_c, g_c, dt, bt, has_bms_soc, tc, mt, slot, forward, out,
                 np.empty((N_FIELDS, len(shares), size)), np.empty((4, size)), status[0])
     else:
