@@ -2,9 +2,11 @@
 same process and the same rounds:
 
 - one 45-minute boomer run at 10 Hz: <= 1.5x the road-load model on the same cycle (wall time),
-  measured for the compiled engine (``simulate_qss(engine="compiled")``, every series kept; the
-  process CPU ratio, the run keeping one series and the numpy engine are printed beside it), the
-  numba import and the kernel's cache load measured apart in a fresh interpreter;
+  measured for the compiled engine (``simulate_qss(engine="compiled")``, every series kept; on
+  a machine with two CPUs its SOC-independent work is shared with a helper thread, so the process
+  CPU ratio, printed beside it, is larger than the wall ratio); beside it the same run on one
+  thread (``RIGENERGY_THREADS=1``), the run keeping one series and the numpy engine; the numba
+  import and the kernel's cache load measured apart in a fresh interpreter;
 - a batch of 1 000 parameter sets at 1 Hz, asking only for the battery's internal power
   (``simulate_qss(keep=...)``, as the design studies do): <= 0.5 s, <= 0.5 GB peak (tracemalloc,
   in a run of its own), and not slower than a loop of 1 000 single calls;
@@ -50,22 +52,27 @@ def main() -> list[dict]:
     # ---- single run vs the textbook model, interleaved (31 rounds): the compiled engine is the goal,
     # the numpy engine (the cold command's) is reported beside it
     single = {"compiled": lambda: simulate_qss(v, c10, engine="compiled"),
+              "compiled, one thread": lambda: _one_thread(lambda: simulate_qss(v, c10, engine="compiled")),
               "numpy": lambda: simulate_qss(v, c10),
               "compiled, one series": lambda: simulate_qss(v, c10, engine="compiled", keep=KEEP),
               "ref": lambda: ref.road_load_model(c10.time_s, c10.speed_mps, c10.grade, p)}
     t = interleaved(single, 31, warmup=3)
     q, qn, r = statistics.median(t["compiled"]), statistics.median(t["numpy"]), statistics.median(t["ref"])
     q1 = statistics.median(t["compiled, one series"])
-    cpu = _interleaved_cpu({k: single[k] for k in ("compiled", "compiled, one series", "ref")}, 31)
+    qs = statistics.median(t["compiled, one thread"])
+    cpu = _interleaved_cpu({k: single[k] for k in ("compiled", "compiled, one thread", "compiled, one series", "ref")},
+                           31)
     rows.append(report("qss single, 45 min @ 10 Hz, numpy engine (not the goal)", qn, None, samples=len(c10.time_s),
                        ratio_to_reference=qn / r))
     rows.append(report("qss single, 45 min @ 10 Hz, compiled engine", q, None, samples=len(c10.time_s),
                        cpu_ratio_to_reference=round(cpu["compiled"] / cpu["ref"], 3)))
+    rows.append(report("  (compiled, one thread: RIGENERGY_THREADS=1)", qs, None, ratio_to_reference=round(qs / r, 3),
+                       cpu_ratio_to_reference=round(cpu["compiled, one thread"] / cpu["ref"], 3)))
     rows.append(report("  (compiled, keep=battery_internal_power_W only)", q1, None, ratio_to_reference=round(q1 / r, 3),
                        cpu_ratio_to_reference=round(cpu["compiled, one series"] / cpu["ref"], 3)))
     rows.append(goal("QSS single 45 min @ 10 Hz (engine='compiled')", q, 1.5, reference=r,
-                     ref_name="bare numpy road load", note=f"(process CPU ratio {cpu['compiled'] / cpu['ref']:.3f}; "
-                     "one thread: the kernel is serial)"))
+                     ref_name="bare numpy road load", note=f"(process CPU ratio {cpu['compiled'] / cpu['ref']:.3f}: "
+                     "two threads on a two-CPU machine)"))
 
     # ---- batch of 1000 at 1 Hz, only the battery's internal power, vs a loop of single calls
     c1 = c10.resampled(1.0)
@@ -113,6 +120,21 @@ def main() -> list[dict]:
     rows.append(goal("QSS scaling exponent in cycle length (100-1000 s, batch 1000)", p_len, 1.05, unit=""))
     rows.append(goal("QSS scaling exponent in batch size (100-1000, 1000 s)", p_b, 1.05, unit=""))
     return rows
+
+
+def _one_thread(fn):
+    """``fn()`` with the compiled engine's helper thread turned off (its serial kernel)."""
+    import os
+
+    old = os.environ.get("RIGENERGY_THREADS")
+    os.environ["RIGENERGY_THREADS"] = "1"
+    try:
+        return fn()
+    finally:
+        if old is None:
+            del os.environ["RIGENERGY_THREADS"]
+        else:
+            os.environ["RIGENERGY_THREADS"] = old
 
 
 def _interleaved_cpu(fns: dict, rounds: int) -> dict:

@@ -78,8 +78,8 @@ def _shared_inputs(vehicle, cycle, size):
     out = np.full((len(qk.SERIES), 1, n), np.nan)
     sa, cy = np.empty((qk.N_FIELDS, len(shares), n)), np.empty((4, n))
     ctl = np.zeros(qk.CTL_DONE + -(-n // size), dtype=np.int64)
-    claim = (P[0], shares, v_c, a_c, g_c, tc, mt, sa, cy, out, slot, True, ctl, size)
-    row = (P[0], shares, v_c, a_c, g_c, dt, bt, has_bms, tc, mt, slot, True, out, sa, cy, np.zeros(6), ctl, size)
+    claim = (P[0], shares, v_c, a_c, g_c, tc, mt, sa, cy, out, slot, True, ctl, size, 0, 0)
+    row = (P[0], shares, v_c, a_c, g_c, dt, bt, has_bms, tc, mt, slot, True, out, sa, cy, np.zeros(6), ctl, size, 0, 0)
     names = {f"loss_stage{i + 1}_W": f"loss_{s}_W" for i, s in enumerate(extra["stage_names"])}
     return claim, row, out, names
 
@@ -92,7 +92,7 @@ def test_either_thread_alone_gives_the_same_series(monkeypatch, boomer, boomer_r
     claim, row, out, names = _shared_inputs(boomer, boomer_ramp, 64)
     if helper_first:
         n_chunks = -(-len(boomer_ramp.dt_s) // 64)
-        assert qk.claim_chunks(*claim, -1) == n_chunks
+        assert qk.claim_chunks(*claim) == n_chunks
     qk.run_row_shared(*row)
     assert row[15][0] == 0  # status: the pack delivered
     for j, name in enumerate(qk.SERIES):
@@ -187,3 +187,20 @@ def test_worker_is_replaced_in_a_forked_child(boomer, slope_route):
 def _child_energy(vehicle, cycle):
     r = simulate_qss(vehicle, cycle, engine="compiled")
     return float(np.sum(r.series["battery_internal_power_W"] * r.dt_s)), worker._state["pid"], os.getpid()
+
+
+def test_constant_series_are_shared_read_only_views(boomer, slope_route):
+    """The compiled result's series the kernel does not write (cycle, auxiliaries, DC-DC, absent
+    stages) are made once per cycle and auxiliary load and cannot be written into; another
+    auxiliary load gets its own."""
+    a = simulate_qss(boomer, slope_route, engine="compiled")
+    b = simulate_qss(boomer, slope_route, engine="compiled")
+    n = len(slope_route.dt_s)
+    for k in ("aux_power_W", "loss_dcdc_W", "speed_mps", "accel_mps2", "grade", "loss_planetary_W"):
+        assert a.series[k] is b.series[k] and a.series[k].shape == (n,) and not a.series[k].flags.writeable, k
+    assert np.all(a.series["loss_planetary_W"] == 0.0)
+    assert np.all(a.series["aux_power_W"] == boomer.aux_power_W)
+    assert np.allclose(a.series["loss_dcdc_W"], boomer.aux_power_W * (1 / boomer.dcdc_efficiency - 1))
+    assert np.array_equal(a.series["speed_mps"], slope_route.mean_speed_mps)
+    other = simulate_qss(with_values(boomer, {"aux_power_W": 2 * boomer.aux_power_W}), slope_route, engine="compiled")
+    assert np.all(other.series["aux_power_W"] == 2 * boomer.aux_power_W)

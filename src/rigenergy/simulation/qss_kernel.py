@@ -462,46 +462,55 @@ def run_batch(P, shares, v_c, a_c, g_c, dt, bt, has_bms_soc, tc, mt, slot, forwa
 CTL_DONE = 8  # the flags start a cache line after the counter (no false sharing with the claims)
 
 
-@numba.njit(cache=True, nogil=True, _nrt=False, error_model="numpy")
-def claim_chunks(p, shares, v_c, a_c, g_c, tc, mt, sa, cy, out, slot, forward, ctl, size, most):
-    """Claim chunks of a shared run and do their SOC-independent pass (and forward accounting)
-    until none is left, or ``most`` of them (-1: no limit); returns how many it did."""
+@numba.njit(cache=True, _nrt=False, error_model="numpy")
+def _claim_one(p, shares, v_c, a_c, g_c, tc, mt, sa, cy, out, slot, forward, ctl, size, r, o):
+    """Claim the next chunk of a shared run and write its SOC-independent pass (and forward
+    accounting); False when none is left. (``r``, ``o``: the row, 0, and the scratch's first
+    interval, 0, passed in as int64: with literal zeros numba would compile every pass again.)"""
     n = v_c.shape[0]
     n_chunks = (n + size - 1) // size
+    if atomic.load_acquire(ctl, 0) >= n_chunks:
+        return False
+    c = atomic.fetch_add(ctl, 0, 1)
+    if c >= n_chunks:
+        return False
+    k0, k1 = c * size, min(n, c * size + size)
+    _independent(p, shares, v_c, a_c, g_c, k0, k1, o, tc, mt, sa, cy, out, slot, r)
+    if forward:
+        _forward(p, shares, v_c, k0, k1, o, sa, cy, out, slot, r)
+    atomic.store_release(ctl, CTL_DONE + c, 1)
+    return True
+
+
+@numba.njit(cache=True, nogil=True, _nrt=False, error_model="numpy")
+def claim_chunks(p, shares, v_c, a_c, g_c, tc, mt, sa, cy, out, slot, forward, ctl, size, r, o):
+    """The helper thread's part of a shared run: claim chunks until none is left; returns how many."""
     done = 0
-    while (most < 0 or done < most) and atomic.load_acquire(ctl, 0) < n_chunks:
-        c = atomic.fetch_add(ctl, 0, 1)
-        if c >= n_chunks:
-            break
-        k0, k1 = c * size, min(n, c * size + size)
-        _independent(p, shares, v_c, a_c, g_c, k0, k1, 0, tc, mt, sa, cy, out, slot, 0)
-        if forward:
-            _forward(p, shares, v_c, k0, k1, 0, sa, cy, out, slot, 0)
-        atomic.store_release(ctl, CTL_DONE + c, 1)
+    while _claim_one(p, shares, v_c, a_c, g_c, tc, mt, sa, cy, out, slot, forward, ctl, size, r, o):
         done += 1
     return done
 
 
 @numba.njit(cache=True, nogil=True, _nrt=False, error_model="numpy")
 def run_row_shared(p, shares, v_c, a_c, g_c, dt, bt, has_bms_soc, tc, mt, slot, forward, out, sa, cy, status, ctl,
-                   size):
-    """:func:`run_row` for one parameter set (row 0), its chunks shared with whoever runs
+                   size, r, o):
+    """:func:`run_row` for one parameter set (row ``r`` = 0), its chunks shared with whoever runs
     :func:`claim_chunks` on the same ``ctl`` (possibly nobody); scratch ``sa``, ``cy`` span the
-    cycle."""
+    cycle (``o`` = 0)."""
     n = v_c.shape[0]
     n_chunks = (n + size - 1) // size
     status[3] = bat.coulomb_count_pct(p[P_SOC0_PCT], 0.0, p[P_CAPACITY_AH])
     status[4] = 0.0
     for c in range(n_chunks):
         while atomic.load_acquire(ctl, CTL_DONE + c) == 0:
-            claim_chunks(p, shares, v_c, a_c, g_c, tc, mt, sa, cy, out, slot, forward, ctl, size, 1)
+            _claim_one(p, shares, v_c, a_c, g_c, tc, mt, sa, cy, out, slot, forward, ctl, size, r, o)
         k0, k1 = c * size, min(n, c * size + size)
         corrected = status[5]
-        if not _soc_pass(p, shares.shape[0], v_c, dt, k0, k1, 0, bt, has_bms_soc, mt, sa, cy, out, slot, 0, status):
+        if not _soc_pass(p, shares.shape[0], v_c, dt, k0, k1, o, bt, has_bms_soc, mt, sa, cy, out, slot, r, status):
             atomic.fetch_add(ctl, 0, n_chunks)  # nothing more to claim
             return
         if forward and status[5] != corrected:
-            _forward(p, shares, v_c, k0, k1, 0, sa, cy, out, slot, 0)
+            _forward(p, shares, v_c, k0, k1, o, sa, cy, out, slot, r)
     status[0] = 0
 
 
@@ -534,9 +543,9 @@ def run(vehicle, cycle_arrays, cycle_name, n_batch, names, forward: bool, temper
     if n == 1 and worker.available():
         sa, cy = np.empty((N_FIELDS, len(shares), len(v_c))), np.empty((4, len(v_c)))
         ctl = np.zeros(CTL_DONE + -(-len(v_c) // size), dtype=np.int64)
-        worker.submit(claim_chunks, (P[0], shares, v_c, a_c, g_c, tc, mt, sa, cy, out, slot, forward, ctl, size, -1))
+        worker.submit(claim_chunks, (P[0], shares, v_c, a_c, g_c, tc, mt, sa, cy, out, slot, forward, ctl, size, 0, 0))
         run_row_shared(P[0], shares, v_c, a_c, g_c, dt, bt, has_bms_soc, tc, mt, slot, forward, out, sa, cy, status[0],
-                       ctl, size)
+                       ctl, size, 0, 0)
     elif n == 1:
         run_row(0, P[0], shares, v_c, a_c, g_c, dt, bt, has_bms_soc, tc, mt, slot, forward, out,
                 np.empty((N_FIELDS, len(shares), size)), np.empty((4, size)), status[0])
