@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import os
 import threading
+import time
 
 import numpy as np
 import pytest
@@ -76,24 +77,33 @@ def _shared_inputs(vehicle, cycle, size):
     n = len(v_c)
     slot = np.arange(len(qk.SERIES), dtype=np.int64)
     out = np.full((len(qk.SERIES), 1, n), np.nan)
-    sa, cy = np.empty((qk.N_FIELDS, len(shares), n)), np.empty((4, n))
+    sa, cy = np.empty((qk.N_FIELDS, len(shares), qk.RING * size)), np.empty((4, qk.RING * size))
     ctl = np.zeros(qk.CTL_DONE + -(-n // size), dtype=np.int64)
-    claim = (P[0], shares, v_c, a_c, g_c, tc, mt, sa, cy, out, slot, True, ctl, size, 0, 0)
-    row = (P[0], shares, v_c, a_c, g_c, dt, bt, has_bms, tc, mt, slot, True, out, sa, cy, np.zeros(6), ctl, size, 0, 0)
+    claim = (P[0], shares, v_c, a_c, g_c, tc, mt, sa, cy, out, slot, True, ctl, size, 0)
+    row = (P[0], shares, v_c, a_c, g_c, dt, bt, has_bms, tc, mt, slot, True, out, sa, cy, np.zeros(6), ctl, size, 0)
     names = {f"loss_stage{i + 1}_W": f"loss_{s}_W" for i, s in enumerate(extra["stage_names"])}
     return claim, row, out, names
 
 
 @pytest.mark.parametrize("helper_first", [False, True])
 def test_either_thread_alone_gives_the_same_series(monkeypatch, boomer, boomer_ramp, helper_first):
-    """The caller with no helper at all (it claims every chunk), and a helper that did every chunk
-    before the caller started (the caller only runs the SOC recursion): both the serial series."""
+    """The caller with no helper at all (it claims every chunk), and a helper that filled the whole
+    ring before the caller started (it then waits for the caller to free a slot, the caller runs
+    its SOC recursion on those chunks): both the serial series."""
     ref = _serial(monkeypatch, boomer, boomer_ramp)
     claim, row, out, names = _shared_inputs(boomer, boomer_ramp, 64)
+    ctl, done = claim[12], []
     if helper_first:
-        n_chunks = -(-len(boomer_ramp.dt_s) // 64)
-        assert qk.claim_chunks(*claim) == n_chunks
+        helper = threading.Thread(target=lambda: done.append(qk.claim_chunks(*claim)))
+        helper.start()
+        deadline = time.monotonic() + 60.0
+        while ctl[qk.CTL_DONE + qk.RING - 1] == 0 and time.monotonic() < deadline:
+            time.sleep(0.001)
+        assert ctl[qk.CTL_DONE + qk.RING] == 0  # the ring is full: the helper waits for the caller
     qk.run_row_shared(*row)
+    if helper_first:
+        helper.join(60.0)
+        assert done and done[0] >= qk.RING
     assert row[15][0] == 0  # status: the pack delivered
     for j, name in enumerate(qk.SERIES):
         assert np.array_equal(out[j, 0], ref.series[names.get(name, name)]), name
@@ -149,10 +159,11 @@ def test_atomic_load_and_store():
     @numba.njit
     def roundtrip(a):
         atomic.store_release(a, 1, 7)
-        return atomic.load_acquire(a, 1), atomic.fetch_add(a, 1, 5), a[1]
+        got = atomic.load_acquire(a, 1), atomic.fetch_add(a, 1, 5), a[1]
+        return got + (atomic.compare_exchange(a, 1, 11, 0), atomic.compare_exchange(a, 1, 12, 3), a[1])
 
     a = np.zeros(3, dtype=np.int64)
-    assert roundtrip(a) == (7, 7, 12) and a.tolist() == [0, 12, 0]
+    assert roundtrip(a) == (7, 7, 12, False, True, 3) and a.tolist() == [0, 3, 0]
     with pytest.raises(Exception, match="int64"):
         roundtrip(np.zeros(3))
 

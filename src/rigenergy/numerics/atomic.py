@@ -1,11 +1,11 @@
 """Atomic operations on int64 array elements for compiled kernels that share work between two
-threads (numba has none of its own): LLVM's ``atomicrmw add``, ``load atomic acquire`` and
-``store atomic release`` on ``a[i]``.
+threads (numba has none of its own): LLVM's ``atomicrmw add``, ``cmpxchg``, ``load atomic
+acquire`` and ``store atomic release`` on ``a[i]``.
 
 The protocol they serve (:mod:`rigenergy.simulation.qss_kernel`): a counter that threads
-``fetch_add`` to claim the next piece of work, and one flag per piece that its claimer sets with
-``store_release`` after writing the piece's results, which the consumer reads with
-``load_acquire`` before reading those results. Imports numba: only kernel modules import it.
+``fetch_add`` (or ``compare_exchange``, to claim only a given piece) to claim the next piece of
+work, and one flag per piece that its claimer sets with ``store_release`` after writing the
+piece's results, which the consumer reads with ``load_acquire`` before reading those results. Imports numba: only kernel modules import it.
 """
 
 from __future__ import annotations
@@ -37,6 +37,17 @@ def fetch_add(typingctx, a, i, value):
 
 
 @intrinsic
+def compare_exchange(typingctx, a, i, expected, value):
+    """``a[i] = value`` if ``a[i] == expected``, as one atomic step; returns whether it was done."""
+    _check(a, i)
+
+    def codegen(context, builder, sig, args):
+        pair = builder.cmpxchg(_pointer(context, builder, sig, args), args[2], args[3], "seq_cst", "seq_cst")
+        return builder.extract_value(pair, 1)
+    return types.boolean(a, i, types.int64, types.int64), codegen
+
+
+@intrinsic
 def load_acquire(typingctx, a, i):
     """``a[i]``, read atomically; the writes its setter made before its release are visible after."""
     _check(a, i)
@@ -57,4 +68,4 @@ def store_release(typingctx, a, i, value):
     return types.void(a, i, types.int64), codegen
 
 
-__all__ = ["fetch_add", "load_acquire", "store_release"]
+__all__ = ["compare_exchange", "fetch_add", "load_acquire", "store_release"]

@@ -450,67 +450,77 @@ def run_batch(P, shares, v_c, a_c, g_c, dt, bt, has_bms_soc, tc, mt, slot, forwa
 
 
 # A single run on two cores (:func:`run_row_shared` on the caller's thread, :func:`claim_chunks` on
-# the helper thread of :mod:`rigenergy.numerics.worker`): the scratch spans the cycle, and both
-# threads claim chunks (``ctl[0]``, atomic) for the SOC-independent pass and, speculatively, the
-# forward accounting at the torques with regeneration allowed; a claimer sets the chunk's flag
-# ``ctl[CTL_DONE + c]`` (release) once its results are written. The caller takes the chunks in
-# order: it claims work itself while the next chunk is not ready, then runs the chunk's SOC
-# recursion, and its forward accounting again only if the recursion changed a torque in it (a SOC
-# rule applied: ``status[5]`` counts them). Every value is computed by the same functions in the
-# same order as in :func:`run_row`, whichever thread computes it: the series are bit for bit the
-# serial ones, and the caller never waits for a helper that has not started.
-CTL_DONE = 8  # the flags start a cache line after the counter (no false sharing with the claims)
+# the helper thread of :mod:`rigenergy.numerics.worker`). Both threads claim chunks (the counter
+# ``ctl[0]``, atomic) for the SOC-independent pass and, speculatively, the forward accounting at
+# the torques with regeneration allowed; a claimer sets the chunk's flag ``ctl[CTL_DONE + c]``
+# (release) once its results are written. The caller takes the chunks in order: it claims work
+# itself while the next chunk is not ready, then runs the chunk's SOC recursion, redoes its
+# forward accounting only if the recursion changed a torque in it (a SOC rule applied:
+# ``status[5]`` counts them), and publishes how many chunks it has finished (``ctl[CTL_USED]``).
+# The scratch is a ring of RING chunk slots (chunk c in slot c % RING), so that it stays in the
+# caches instead of streaming a cycle's worth: a claimer writes chunk c only once the caller has
+# finished chunk c - RING, and the caller claims only chunks it can write at once
+# (``compare_exchange``), so neither waits on itself. Every value is computed by the same
+# functions in the same order as in :func:`run_row`, whichever thread computes it: the series are
+# bit for bit the serial ones, and the caller never waits for a helper that has not started.
+CTL_USED, CTL_DONE = 8, 16  # cache lines of their own: the claims, the caller's progress, the flags
+RING = 8  # chunk slots of the scratch (1.6 MB with one branch): fewer made the helper wait, more gave nothing
 
 
 @numba.njit(cache=True, _nrt=False, error_model="numpy")
-def _claim_one(p, shares, v_c, a_c, g_c, tc, mt, sa, cy, out, slot, forward, ctl, size, r, o):
-    """Claim the next chunk of a shared run and write its SOC-independent pass (and forward
-    accounting); False when none is left. (``r``, ``o``: the row, 0, and the scratch's first
-    interval, 0, passed in as int64: with literal zeros numba would compile every pass again.)"""
-    n = v_c.shape[0]
-    n_chunks = (n + size - 1) // size
-    if atomic.load_acquire(ctl, 0) >= n_chunks:
-        return False
-    c = atomic.fetch_add(ctl, 0, 1)
-    if c >= n_chunks:
-        return False
-    k0, k1 = c * size, min(n, c * size + size)
+def _fill(p, shares, v_c, a_c, g_c, tc, mt, sa, cy, out, slot, forward, ctl, size, r, c):
+    """Chunk ``c`` of a shared run, once its slot is free: its SOC-independent pass (and forward
+    accounting) into slot c % RING, then its flag."""
+    while atomic.load_acquire(ctl, CTL_USED) < c - RING + 1:
+        pass
+    k0, k1 = c * size, min(v_c.shape[0], c * size + size)
+    o = k0 - (c % RING) * size
     _independent(p, shares, v_c, a_c, g_c, k0, k1, o, tc, mt, sa, cy, out, slot, r)
     if forward:
         _forward(p, shares, v_c, k0, k1, o, sa, cy, out, slot, r)
     atomic.store_release(ctl, CTL_DONE + c, 1)
-    return True
 
 
 @numba.njit(cache=True, nogil=True, _nrt=False, error_model="numpy")
-def claim_chunks(p, shares, v_c, a_c, g_c, tc, mt, sa, cy, out, slot, forward, ctl, size, r, o):
-    """The helper thread's part of a shared run: claim chunks until none is left; returns how many."""
+def claim_chunks(p, shares, v_c, a_c, g_c, tc, mt, sa, cy, out, slot, forward, ctl, size, r):
+    """The helper thread's part of a shared run: claim chunks until none is left; returns how many
+    it did."""
+    n_chunks = (v_c.shape[0] + size - 1) // size
     done = 0
-    while _claim_one(p, shares, v_c, a_c, g_c, tc, mt, sa, cy, out, slot, forward, ctl, size, r, o):
+    while atomic.load_acquire(ctl, 0) < n_chunks:
+        c = atomic.fetch_add(ctl, 0, 1)
+        if c >= n_chunks:
+            break
+        _fill(p, shares, v_c, a_c, g_c, tc, mt, sa, cy, out, slot, forward, ctl, size, r, c)
         done += 1
     return done
 
 
 @numba.njit(cache=True, nogil=True, _nrt=False, error_model="numpy")
 def run_row_shared(p, shares, v_c, a_c, g_c, dt, bt, has_bms_soc, tc, mt, slot, forward, out, sa, cy, status, ctl,
-                   size, r, o):
-    """:func:`run_row` for one parameter set (row ``r`` = 0), its chunks shared with whoever runs
-    :func:`claim_chunks` on the same ``ctl`` (possibly nobody); scratch ``sa``, ``cy`` span the
-    cycle (``o`` = 0)."""
+                   size, r):
+    """:func:`run_row` for one parameter set (row ``r`` = 0, passed as an int64: a literal would
+    compile the passes again), its chunks shared with whoever runs :func:`claim_chunks` on the same
+    ``ctl`` (possibly nobody); scratch ``sa``, ``cy`` of RING chunks."""
     n = v_c.shape[0]
     n_chunks = (n + size - 1) // size
     status[3] = bat.coulomb_count_pct(p[P_SOC0_PCT], 0.0, p[P_CAPACITY_AH])
     status[4] = 0.0
     for c in range(n_chunks):
         while atomic.load_acquire(ctl, CTL_DONE + c) == 0:
-            _claim_one(p, shares, v_c, a_c, g_c, tc, mt, sa, cy, out, slot, forward, ctl, size, r, o)
+            x = atomic.load_acquire(ctl, 0)  # the next unclaimed chunk: take it if its slot is free now
+            if x < n_chunks and x < c + RING and atomic.compare_exchange(ctl, 0, x, x + 1):
+                _fill(p, shares, v_c, a_c, g_c, tc, mt, sa, cy, out, slot, forward, ctl, size, r, x)
         k0, k1 = c * size, min(n, c * size + size)
+        o = k0 - (c % RING) * size
         corrected = status[5]
         if not _soc_pass(p, shares.shape[0], v_c, dt, k0, k1, o, bt, has_bms_soc, mt, sa, cy, out, slot, r, status):
             atomic.fetch_add(ctl, 0, n_chunks)  # nothing more to claim
+            atomic.store_release(ctl, CTL_USED, n_chunks)  # nor to wait for
             return
         if forward and status[5] != corrected:
             _forward(p, shares, v_c, k0, k1, o, sa, cy, out, slot, r)
+        atomic.store_release(ctl, CTL_USED, c + 1)
     status[0] = 0
 
 
@@ -541,11 +551,11 @@ def run(vehicle, cycle_arrays, cycle_name, n_batch, names, forward: bool, temper
     status = np.zeros((n, 6))
     size = max(1, min(CHUNK, len(v_c)))
     if n == 1 and worker.available():
-        sa, cy = np.empty((N_FIELDS, len(shares), len(v_c))), np.empty((4, len(v_c)))
+        sa, cy = np.empty((N_FIELDS, len(shares), RING * size)), np.empty((4, RING * size))
         ctl = np.zeros(CTL_DONE + -(-len(v_c) // size), dtype=np.int64)
-        worker.submit(claim_chunks, (P[0], shares, v_c, a_c, g_c, tc, mt, sa, cy, out, slot, forward, ctl, size, 0, 0))
+        worker.submit(claim_chunks, (P[0], shares, v_c, a_c, g_c, tc, mt, sa, cy, out, slot, forward, ctl, size, 0))
         run_row_shared(P[0], shares, v_c, a_c, g_c, dt, bt, has_bms_soc, tc, mt, slot, forward, out, sa, cy, status[0],
-                       ctl, size, 0, 0)
+                       ctl, size, 0)
     elif n == 1:
         run_row(0, P[0], shares, v_c, a_c, g_c, dt, bt, has_bms_soc, tc, mt, slot, forward, out,
                 np.empty((N_FIELDS, len(shares), size)), np.empty((4, size)), status[0])
