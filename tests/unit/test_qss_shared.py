@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import os
 import threading
-import time
 
 import numpy as np
 import pytest
@@ -24,6 +23,8 @@ from rigenergy.simulation import qss_pack
 from rigenergy.simulation.cycle import Cycle
 from rigenergy.simulation.qss import simulate_qss
 
+SUBMIT = worker.submit  # the helper's own submit (tests wrap it)
+
 
 def _descent(seconds=150.0, grade=-0.14):
     t = np.arange(int(seconds * 10) + 1) / 10.0
@@ -33,8 +34,7 @@ def _descent(seconds=150.0, grade=-0.14):
 
 def _serial(monkeypatch, vehicle, cycle, **kw):
     with monkeypatch.context() as m:
-        m.setenv("RIGENERGY_THREADS", "1")
-        assert not worker.available()
+        m.setattr(worker, "available", lambda: False)  # as RIGENERGY_THREADS=1 or one usable CPU
         return simulate_qss(vehicle, cycle, engine="compiled", **kw)
 
 
@@ -44,27 +44,80 @@ def _assert_identical(a, b):
         assert np.array_equal(np.asarray(a.series[k]), np.asarray(b.series[k])), k
 
 
+def _hub(v):
+    from rigenergy.components.driveline import for_configuration
+    from rigenergy.parameters.vehicle import LossModel, Motor
+
+    motor = Motor(max_torque_Nm=8000.0, max_power_W=40000.0, max_speed_rpm=400.0, rotor_inertia_kgm2=0.5,
+                  mass_kg=200.0, loss_model=LossModel(1e-4, 2.0, 0.0, 50.0))
+    return for_configuration(v, "hub", motor=motor)
+
+
+def _hub_planetary(v):
+    from rigenergy.components.driveline import for_configuration
+    from rigenergy.parameters.vehicle import Planetary
+
+    return for_configuration(v, "hub_planetary", planetary=Planetary(ring_teeth=84, sun_teeth=21, efficiency=0.97))
+
+
+REGEN_CUT = lambda v: dict(soc0_pct=v["boomer"].controller.regen_soc_max_pct + 0.5)  # noqa: E731
 CASES = {
     "duty": lambda v: (v["boomer"], "boomer_ramp.yaml", {}),
     "bms_cold": lambda v: (v["test_vehicle"], "slope_route.yaml", dict(battery_temperature_C=-2.0)),
     # regeneration cut above regen_soc_max_pct: the SOC pass changes torques, so the speculative
     # forward accounting of those chunks is redone
-    "regen_cut": lambda v: (v["boomer"], None, dict(soc0_pct=v["boomer"].controller.regen_soc_max_pct + 0.5)),
+    "regen_cut": lambda v: (v["boomer"], None, REGEN_CUT(v)),
     # the pack's charge limit binds: bisection of the regen torque in the SOC pass
     "charge_limit": lambda v: (with_values(v["boomer"], {"battery.cell.max_charge_current_A": 5.0}), None, {}),
+    "hub": lambda v: (_hub(v["boomer"]), "slope_route.yaml", {}),  # four branches
+    "hub_regen_cut": lambda v: (_hub(v["boomer"]), None, REGEN_CUT(v)),
+    "hub_planetary": lambda v: (_hub_planetary(v["boomer"]), "slope_route.yaml", {}),
+    "other_vehicle": lambda v: (v["arbitrary_vehicle"], "track_shuttle.csv", {}),
+    "keep_no_forward": lambda v: (v["boomer"], "boomer_ramp.yaml",
+                                  dict(keep=("battery_internal_power_W", "soc_pct", "speed_mps"))),
+    "keep_forward": lambda v: (v["boomer"], None, dict(keep=("brake_power_W", "loss_gearbox_W", "battery_current_A"),
+                                                      **REGEN_CUT(v))),
 }
+
+
+@pytest.fixture
+def helper_counts(monkeypatch):
+    """The chunks the helper thread filled in each shared run of the test (claim_chunks' return
+    values, recorded on the helper thread), and no job of the helper failed."""
+    counts = []
+    submit = worker.submit
+
+    def recording(fn, args):
+        submit(lambda *a: counts.append(fn(*a)), args)
+
+    monkeypatch.setattr(worker, "submit", recording)
+    monkeypatch.setattr(worker, "available", lambda: True)  # the shared run, also on a one-CPU machine
+    return counts
+
+
+def _wait_for_the_helper(timeout_s=30.0):
+    """Block until the helper thread has run every job queued before this call."""
+    event = threading.Event()
+    SUBMIT(event.set, ())
+    assert event.wait(timeout_s), "the helper thread did not come back"
 
 
 @pytest.mark.parametrize("case", sorted(CASES))
 @pytest.mark.parametrize("chunk", [64, 2048])
-def test_shared_run_equals_the_serial_kernel(monkeypatch, vehicles, cycles, case, chunk):
+def test_shared_run_equals_the_serial_kernel(monkeypatch, vehicles, cycles, helper_counts, caplog, case, chunk):
     vehicle, cname, kw = CASES[case](vehicles)
     cycle = cycles[cname] if cname else _descent()
     monkeypatch.setattr(qk, "CHUNK", chunk)
     a = _serial(monkeypatch, vehicle, cycle, **kw)
-    monkeypatch.setattr(worker, "available", lambda: True)  # the shared run, also on a one-CPU machine
-    for _ in range(3):  # the split between the threads differs from run to run; the numbers may not
+    runs = 3 if chunk == 2048 else 6
+    for _ in range(runs):  # the split between the threads differs from run to run; the numbers may not
         _assert_identical(a, simulate_qss(vehicle, cycle, engine="compiled", **kw))
+    _wait_for_the_helper()
+    assert not [r for r in caplog.records if r.name == worker.__name__], "a helper job failed"
+    if -(-len(cycle.dt_s) // chunk) > 1:  # one chunk: the run is serial
+        assert len(helper_counts) == runs
+        if chunk == 64:
+            assert sum(helper_counts) > 0, "the helper never filled a chunk"
     if case == "charge_limit":
         assert np.min(a.series["battery_current_A"]) == pytest.approx(-5.0 * vehicle.battery.cells_in_parallel)
 
@@ -77,7 +130,8 @@ def _shared_inputs(vehicle, cycle, size):
     n = len(v_c)
     slot = np.arange(len(qk.SERIES), dtype=np.int64)
     out = np.full((len(qk.SERIES), 1, n), np.nan)
-    sa, cy = np.empty((qk.N_FIELDS, len(shares), qk.RING * size)), np.empty((4, qk.RING * size))
+    width = min(qk.RING, -(-n // size)) * size
+    sa, cy = np.empty((qk.N_FIELDS, len(shares), width)), np.empty((4, width))
     ctl = np.zeros(qk.CTL_DONE + -(-n // size), dtype=np.int64)
     claim = (P[0], shares, v_c, a_c, g_c, tc, mt, sa, cy, out, slot, True, ctl, size, 0)
     row = (P[0], shares, v_c, a_c, g_c, dt, bt, has_bms, tc, mt, slot, True, out, sa, cy, np.zeros(6), ctl, size, 0)
@@ -88,44 +142,67 @@ def _shared_inputs(vehicle, cycle, size):
 @pytest.mark.parametrize("helper_first", [False, True])
 def test_either_thread_alone_gives_the_same_series(monkeypatch, boomer, boomer_ramp, helper_first):
     """The caller with no helper at all (it claims every chunk), and a helper that filled the whole
-    ring before the caller started (it then waits for the caller to free a slot, the caller runs
-    its SOC recursion on those chunks): both the serial series."""
+    ring before the caller started (it then finds the ring full and leaves the rest to the caller,
+    who runs its SOC recursion on the helper's chunks first): both the serial series."""
     ref = _serial(monkeypatch, boomer, boomer_ramp)
     claim, row, out, names = _shared_inputs(boomer, boomer_ramp, 64)
     ctl, done = claim[12], []
-    if helper_first:
-        helper = threading.Thread(target=lambda: done.append(qk.claim_chunks(*claim)))
-        helper.start()
-        deadline = time.monotonic() + 60.0
-        while ctl[qk.CTL_DONE + qk.RING - 1] == 0 and time.monotonic() < deadline:
-            time.sleep(0.001)
-        assert ctl[qk.CTL_DONE + qk.RING] == 0  # the ring is full: the helper waits for the caller
-    qk.run_row_shared(*row)
-    if helper_first:
-        helper.join(60.0)
-        assert done and done[0] >= qk.RING
+    helper = threading.Thread(target=lambda: done.append(qk.claim_chunks(*claim)), daemon=True)
+    try:
+        if helper_first:
+            helper.start()
+            helper.join(60.0)
+            assert done == [qk.RING]  # it filled the ring, and left when no slot came free
+            assert ctl[qk.CTL_DONE + qk.RING - 1] == 1 and ctl[qk.CTL_DONE + qk.RING] == 0
+        qk.run_row_shared(*row)
+    finally:
+        qk.close_shared(ctl)
     assert row[15][0] == 0  # status: the pack delivered
     for j, name in enumerate(qk.SERIES):
         assert np.array_equal(out[j, 0], ref.series[names.get(name, name)]), name
 
 
-def test_shared_run_raises_the_serial_error(monkeypatch, boomer, slope_route):
+def test_close_stops_a_helper_at_once(boomer, boomer_ramp):
+    """A caller that leaves early (an error, an interrupt: qss_kernel.run closes the run in a
+    finally) releases a helper that waits for a slot: it returns without filling more."""
+    claim, _, _, _ = _shared_inputs(boomer, boomer_ramp, 64)
+    ctl, done = claim[12], []
+    qk.close_shared(ctl)
+    helper = threading.Thread(target=lambda: done.append(qk.claim_chunks(*claim)), daemon=True)
+    helper.start()
+    helper.join(60.0)
+    assert done == [0] and not ctl[qk.CTL_DONE:].any()
+
+
+@pytest.mark.parametrize("chunk", [64, 2048])
+def test_shared_run_raises_the_serial_error(monkeypatch, boomer, slope_route, helper_counts, chunk):
+    """The pack cannot deliver in the first chunk: the same error as the serial kernel, and the
+    helper (which may have claimed chunks further on) is released and runs the next job."""
     tiny = with_values(boomer, {"battery.cells_in_parallel": 1, "battery.cell.capacity_Ah": 1.0,
                                 "battery.cell.max_discharge_current_A": 1e6, "battery.cells_in_series": 20})
+    monkeypatch.setattr(qk, "CHUNK", chunk)
     with pytest.raises(BatteryLimitError) as serial:
         _serial(monkeypatch, tiny, slope_route)
     with pytest.raises(BatteryLimitError) as shared:
         simulate_qss(tiny, slope_route, engine="compiled")
     assert str(shared.value) == str(serial.value)
-    assert simulate_qss(boomer, slope_route, engine="compiled").series  # the helper is still usable
+    _wait_for_the_helper(5.0)  # not spinning on the failed run
+    assert len(helper_counts) == 1
 
 
 def test_worker_can_be_turned_off(monkeypatch):
     monkeypatch.setenv("RIGENERGY_THREADS", "1")
     assert not worker.available()
     monkeypatch.setenv("RIGENERGY_THREADS", "2")
-    monkeypatch.setattr(worker.os, "cpu_count", lambda: 1)
-    assert not worker.available()
+    monkeypatch.setattr(worker.os, "sched_getaffinity", lambda pid: {1})  # taskset, a cpuset, a batch job
+    assert worker.usable_cpus() == 1 and not worker.available()
+    monkeypatch.setattr(worker.os, "sched_getaffinity", lambda pid: {0, 1})
+    assert worker.available() and qk._shared(2)
+    assert not qk._shared(1)  # one chunk: nothing to share
+    import numba
+
+    monkeypatch.setattr(numba.config, "DISABLE_JIT", True)  # the atomics need compiled code
+    assert not qk._shared(2)
 
 
 def test_atomic_fetch_add_from_two_threads():
@@ -136,13 +213,16 @@ def test_atomic_fetch_add_from_two_threads():
 
     @numba.njit(nogil=True)
     def hammer(ctl, seen, n):
+        atomic.fetch_add(ctl, 1, 1)
+        while atomic.load_acquire(ctl, 1) < 2:  # both threads start hammering together
+            pass
         for i in range(n):
             seen[i] = atomic.fetch_add(ctl, 0, 1)
 
     n = 200_000
-    ctl = np.zeros(1, dtype=np.int64)
+    ctl = np.zeros(2, dtype=np.int64)
     seen = [np.empty(n, dtype=np.int64) for _ in range(2)]
-    hammer(np.zeros(1, dtype=np.int64), seen[0], 1)  # compile first
+    hammer(np.array([0, 1], dtype=np.int64), seen[0], 1)  # compile first
     threads = [threading.Thread(target=hammer, args=(ctl, s, n)) for s in seen]
     for t in threads:
         t.start()
@@ -182,12 +262,14 @@ def test_worker_runs_jobs_in_order_and_survives_a_failing_one():
     assert done == [1, 2]
 
 
-def test_worker_is_replaced_in_a_forked_child(boomer, slope_route):
+def test_worker_is_replaced_in_a_forked_child(monkeypatch, boomer, slope_route):
     """A child forked after the helper started gets its own helper (threads do not survive a fork)
     and the same numbers."""
     import multiprocessing as mp
 
+    monkeypatch.setattr(worker, "available", lambda: True)  # inherited by the forked child
     first = simulate_qss(boomer, slope_route, engine="compiled")  # the parent's helper is running
+    _wait_for_the_helper()
     assert worker._state["pid"] == os.getpid()
     with mp.get_context("fork").Pool(1) as pool:
         energy, helper_pid, child_pid = pool.apply(_child_energy, (boomer, slope_route))
@@ -215,3 +297,16 @@ def test_constant_series_are_shared_read_only_views(boomer, slope_route):
     assert np.array_equal(a.series["speed_mps"], slope_route.mean_speed_mps)
     other = simulate_qss(with_values(boomer, {"aux_power_W": 2 * boomer.aux_power_W}), slope_route, engine="compiled")
     assert np.all(other.series["aux_power_W"] == 2 * boomer.aux_power_W)
+
+
+def test_batched_dcdc_efficiency_with_one_auxiliary_load(boomer, slope_route):
+    """A batch over the DC-DC efficiency (the auxiliary load one number): the DC-DC loss per row,
+    as the numpy engine gives it."""
+    from rigenergy.parameters.vehicle import batched
+
+    vb, _ = batched(boomer, {"dcdc_efficiency": np.array([0.9, 0.95])})
+    a = simulate_qss(vb, slope_route, engine="compiled")
+    b = simulate_qss(vb, slope_route)
+    assert a.series["loss_dcdc_W"].shape == (2, len(slope_route.dt_s))
+    np.testing.assert_allclose(a.series["loss_dcdc_W"], b.series["loss_dcdc_W"], rtol=1e-12)
+    np.testing.assert_allclose(a.series["loss_dcdc_W"][:, 0], boomer.aux_power_W * (1 / np.array([0.9, 0.95]) - 1))

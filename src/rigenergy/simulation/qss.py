@@ -484,17 +484,20 @@ def _simulate_compiled(vehicle: Vehicle, cycle: Cycle, battery_temperature_C, so
 def _compiled_meta(vehicle: Vehicle, extra: dict) -> dict:
     """The compiled result's metadata that depends on the vehicle alone."""
     topo = extra["topo"]
+    mass = vehicle.mass_kg + wheel_equivalent_mass_kg(vehicle) + driveline_equivalent_mass_kg(vehicle)
+    if isinstance(mass, np.ndarray):  # a batch's (B, 1) masses, shared by its results: read-only
+        mass.setflags(write=False)
     return dict(n_motors=topo.n_motors, configuration=topo.configuration, soc_iterations=1,
-                equivalent_mass_kg=vehicle.mass_kg + wheel_equivalent_mass_kg(vehicle)
-                + driveline_equivalent_mass_kg(vehicle), motor_map=extra["emap"], engine="compiled")
+                equivalent_mass_kg=mass, motor_map=extra["emap"], engine="compiled")
 
 
 def _constant_series(vehicle: Vehicle, cycle: Cycle, arrays, n_b):
     """``name -> array`` for the compiled result's series the kernel does not write: the cycle's
     (speed, acceleration, grade), the auxiliaries' and the DC-DC's (constant over the cycle) and
     the zero losses of the stages the driveline lacks. Read-only views, made once per cycle object
-    and auxiliary load (:func:`rigenergy.simulation.qss_pack.memo`) when the load is one number;
-    the numpy engine's zero losses are writeable arrays, these are not."""
+    and auxiliary load (:func:`rigenergy.simulation.qss_pack.memo`, keyed by the exact bits of
+    the load and of its battery-side power) when both are one number; the numpy engine's zero
+    losses are writeable arrays, these are not."""
     from rigenergy.simulation.qss_pack import memo
 
     shape = (len(arrays[0]),) if n_b is None else (n_b, len(arrays[0]))
@@ -506,9 +509,9 @@ def _constant_series(vehicle: Vehicle, cycle: Cycle, arrays, n_b):
                 "speed_mps": np.broadcast_to(arrays[0], shape), "accel_mps2": np.broadcast_to(arrays[1], shape),
                 "grade": np.broadcast_to(arrays[2], shape), None: np.broadcast_to(np.zeros(()), shape)}
 
-    if np.ndim(aux) == 0:
-        table = memo(cycle, ("constant series", n_b, float(aux), float(aux_bat)), make)
-    else:
+    if np.ndim(aux) == 0 and np.ndim(aux_bat) == 0:
+        table = memo(cycle, ("constant series", n_b, float(aux).hex(), float(aux_bat).hex()), make)
+    else:  # a batched load or DC-DC efficiency
         table = make()
     return lambda name: table.get(name, table[None])
 

@@ -450,29 +450,35 @@ def run_batch(P, shares, v_c, a_c, g_c, dt, bt, has_bms_soc, tc, mt, slot, forwa
 
 
 # A single run on two cores (:func:`run_row_shared` on the caller's thread, :func:`claim_chunks` on
-# the helper thread of :mod:`rigenergy.numerics.worker`). Both threads claim chunks (the counter
-# ``ctl[0]``, atomic) for the SOC-independent pass and, speculatively, the forward accounting at
-# the torques with regeneration allowed; a claimer sets the chunk's flag ``ctl[CTL_DONE + c]``
-# (release) once its results are written. The caller takes the chunks in order: it claims work
-# itself while the next chunk is not ready, then runs the chunk's SOC recursion, redoes its
-# forward accounting only if the recursion changed a torque in it (a SOC rule applied:
-# ``status[5]`` counts them), and publishes how many chunks it has finished (``ctl[CTL_USED]``).
-# The scratch is a ring of RING chunk slots (chunk c in slot c % RING), so that it stays in the
-# caches instead of streaming a cycle's worth: a claimer writes chunk c only once the caller has
-# finished chunk c - RING, and the caller claims only chunks it can write at once
-# (``compare_exchange``), so neither waits on itself. Every value is computed by the same
-# functions in the same order as in :func:`run_row`, whichever thread computes it: the series are
-# bit for bit the serial ones, and the caller never waits for a helper that has not started.
+# the helper thread of :mod:`rigenergy.numerics.worker`). Both claim chunks (counter ``ctl[0]``,
+# compare-exchange) and write their SOC-independent pass and, speculatively, forward accounting
+# (torques with regeneration allowed), then set the chunk's flag ``ctl[CTL_DONE + c]`` (release).
+# The caller takes the chunks in order: it claims work itself while the next is not ready, runs
+# the SOC recursion, redoes the forward accounting only if a SOC rule changed a torque in the
+# chunk (``status[5]`` counts them) and publishes its progress (``ctl[CTL_USED]``). The scratch is
+# a ring of RING chunk slots (chunk c in slot c % RING); a chunk is claimed only once its slot is
+# free (chunk c - RING finished), so no claimer waits with a claim in hand and the caller waits
+# only for a chunk the helper is computing; a helper that finds the ring full for SPIN_LIMIT
+# checks leaves the rest to the caller. Same functions, same order as :func:`run_row` whichever
+# thread computes a value: the series are the serial ones bit for bit.
 CTL_USED, CTL_DONE = 8, 16  # cache lines of their own: the claims, the caller's progress, the flags
-RING = 8  # chunk slots of the scratch (1.6 MB with one branch): fewer made the helper wait, more gave nothing
+RING = 8  # chunk slots of the scratch (1.8 MB with one branch): 4 made the helper wait, more gave nothing
+SPIN_LIMIT = 1_000_000  # checks of a full ring (a few ms: about a scheduler time slice) before the helper leaves
+
+
+@numba.njit(cache=True, _nrt=False, error_model="numpy")
+def _try_claim(ctl, n_chunks):
+    """The next chunk, claimed, if there is one and its slot is free now; -1 if not."""
+    x = atomic.load_acquire(ctl, 0)
+    if x < n_chunks and x < atomic.load_acquire(ctl, CTL_USED) + RING and atomic.compare_exchange(ctl, 0, x, x + 1):
+        return x
+    return -1
 
 
 @numba.njit(cache=True, _nrt=False, error_model="numpy")
 def _fill(p, shares, v_c, a_c, g_c, tc, mt, sa, cy, out, slot, forward, ctl, size, r, c):
-    """Chunk ``c`` of a shared run, once its slot is free: its SOC-independent pass (and forward
+    """Chunk ``c`` of a shared run (claimed, its slot free): its SOC-independent pass (and forward
     accounting) into slot c % RING, then its flag."""
-    while atomic.load_acquire(ctl, CTL_USED) < c - RING + 1:
-        pass
     k0, k1 = c * size, min(v_c.shape[0], c * size + size)
     o = k0 - (c % RING) * size
     _independent(p, shares, v_c, a_c, g_c, k0, k1, o, tc, mt, sa, cy, out, slot, r)
@@ -483,16 +489,19 @@ def _fill(p, shares, v_c, a_c, g_c, tc, mt, sa, cy, out, slot, forward, ctl, siz
 
 @numba.njit(cache=True, nogil=True, _nrt=False, error_model="numpy")
 def claim_chunks(p, shares, v_c, a_c, g_c, tc, mt, sa, cy, out, slot, forward, ctl, size, r):
-    """The helper thread's part of a shared run: claim chunks until none is left; returns how many
-    it did."""
+    """The helper thread's part of a shared run: claim and fill chunks until none is left (or the
+    ring stays full for SPIN_LIMIT checks); returns how many it filled."""
     n_chunks = (v_c.shape[0] + size - 1) // size
     done = 0
-    while atomic.load_acquire(ctl, 0) < n_chunks:
-        c = atomic.fetch_add(ctl, 0, 1)
-        if c >= n_chunks:
-            break
+    spins = 0
+    while atomic.load_acquire(ctl, 0) < n_chunks and spins < SPIN_LIMIT:
+        c = _try_claim(ctl, n_chunks)
+        if c < 0:
+            spins += 1
+            continue
         _fill(p, shares, v_c, a_c, g_c, tc, mt, sa, cy, out, slot, forward, ctl, size, r, c)
         done += 1
+        spins = 0
     return done
 
 
@@ -501,27 +510,37 @@ def run_row_shared(p, shares, v_c, a_c, g_c, dt, bt, has_bms_soc, tc, mt, slot, 
                    size, r):
     """:func:`run_row` for one parameter set (row ``r`` = 0, passed as an int64: a literal would
     compile the passes again), its chunks shared with whoever runs :func:`claim_chunks` on the same
-    ``ctl`` (possibly nobody); scratch ``sa``, ``cy`` of RING chunks."""
+    ``ctl`` (possibly nobody); scratch ``sa``, ``cy`` of RING chunks (or of every chunk, if fewer)."""
     n = v_c.shape[0]
     n_chunks = (n + size - 1) // size
     status[3] = bat.coulomb_count_pct(p[P_SOC0_PCT], 0.0, p[P_CAPACITY_AH])
     status[4] = 0.0
     for c in range(n_chunks):
         while atomic.load_acquire(ctl, CTL_DONE + c) == 0:
-            x = atomic.load_acquire(ctl, 0)  # the next unclaimed chunk: take it if its slot is free now
-            if x < n_chunks and x < c + RING and atomic.compare_exchange(ctl, 0, x, x + 1):
+            x = _try_claim(ctl, n_chunks)
+            if x >= 0:
                 _fill(p, shares, v_c, a_c, g_c, tc, mt, sa, cy, out, slot, forward, ctl, size, r, x)
         k0, k1 = c * size, min(n, c * size + size)
         o = k0 - (c % RING) * size
         corrected = status[5]
         if not _soc_pass(p, shares.shape[0], v_c, dt, k0, k1, o, bt, has_bms_soc, mt, sa, cy, out, slot, r, status):
-            atomic.fetch_add(ctl, 0, n_chunks)  # nothing more to claim
-            atomic.store_release(ctl, CTL_USED, n_chunks)  # nor to wait for
             return
         if forward and status[5] != corrected:
             _forward(p, shares, v_c, k0, k1, o, sa, cy, out, slot, r)
         atomic.store_release(ctl, CTL_USED, c + 1)
     status[0] = 0
+
+
+@numba.njit(cache=True, _nrt=False)
+def close_shared(ctl):
+    """End a shared run, however the caller left it: nothing more to claim or to wait for."""
+    atomic.fetch_add(ctl, 0, ctl.shape[0])
+    atomic.store_release(ctl, CTL_USED, ctl.shape[0])
+
+
+def _shared(n_chunks: int) -> bool:
+    """Whether a single run of ``n_chunks`` chunks is shared with the helper thread."""
+    return n_chunks > 1 and worker.available() and not numba.config.DISABLE_JIT
 
 
 # ---------------------------------------------------------------------------------------- driver
@@ -550,12 +569,17 @@ def run(vehicle, cycle_arrays, cycle_name, n_batch, names, forward: bool, temper
     out = np.empty((len(kernel_names), n, len(v_c)))
     status = np.zeros((n, 6))
     size = max(1, min(CHUNK, len(v_c)))
-    if n == 1 and worker.available():
-        sa, cy = np.empty((N_FIELDS, len(shares), RING * size)), np.empty((4, RING * size))
-        ctl = np.zeros(CTL_DONE + -(-len(v_c) // size), dtype=np.int64)
-        worker.submit(claim_chunks, (P[0], shares, v_c, a_c, g_c, tc, mt, sa, cy, out, slot, forward, ctl, size, 0))
-        run_row_shared(P[0], shares, v_c, a_c, g_c, dt, bt, has_bms_soc, tc, mt, slot, forward, out, sa, cy, status[0],
-                       ctl, size, 0)
+    n_chunks = -(-len(v_c) // size)
+    if n == 1 and _shared(n_chunks):
+        width = min(RING, n_chunks) * size
+        sa, cy = np.empty((N_FIELDS, len(shares), width)), np.empty((4, width))
+        ctl = np.zeros(CTL_DONE + n_chunks, dtype=np.int64)
+        try:
+            worker.submit(claim_chunks, (P[0], shares, v_c, a_c, g_c, tc, mt, sa, cy, out, slot, forward, ctl, size, 0))
+            run_row_shared(P[0], shares, v_c, a_c, g_c, dt, bt, has_bms_soc, tc, mt, slot, forward, out, sa, cy,
+                           status[0], ctl, size, 0)
+        finally:  # also on an error or an interrupt: the helper stops claiming
+            close_shared(ctl)
     elif n == 1:
         run_row(0, P[0], shares, v_c, a_c, g_c, dt, bt, has_bms_soc, tc, mt, slot, forward, out,
                 np.empty((N_FIELDS, len(shares), size)), np.empty((4, size)), status[0])
