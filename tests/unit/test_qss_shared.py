@@ -18,6 +18,7 @@ import pytest
 from rigenergy.errors import BatteryLimitError
 from rigenergy.numerics import atomic, worker
 from rigenergy.parameters.vehicle import with_values
+from rigenergy.simulation import qss_driver as drv
 from rigenergy.simulation import qss_kernel as qk
 from rigenergy.simulation import qss_pack
 from rigenergy.simulation.cycle import Cycle
@@ -91,8 +92,15 @@ def helper_counts(monkeypatch):
         submit(lambda *a: counts.append(fn(*a)), args)
 
     monkeypatch.setattr(worker, "submit", recording)
-    monkeypatch.setattr(worker, "available", lambda: True)  # the shared run, also on a one-CPU machine
+    _always_shared(monkeypatch)
     return counts
+
+
+def _always_shared(monkeypatch):
+    """The shared run for every single run of the test: also on a one-CPU machine, and without the
+    back-off after a run that waited long for the helper (a loaded machine)."""
+    monkeypatch.setattr(worker, "available", lambda: True)
+    monkeypatch.setattr(drv, "BACKOFF_RUNS", 0)
 
 
 def _wait_for_the_helper(timeout_s=30.0):
@@ -133,8 +141,8 @@ def _shared_inputs(vehicle, cycle, size):
     width = min(qk.RING, -(-n // size)) * size
     sa, cy = np.empty((qk.N_FIELDS, len(shares), width)), np.empty((4, width))
     ctl = np.zeros(qk.CTL_DONE + -(-n // size), dtype=np.int64)
-    claim = (P[0], shares, v_c, a_c, g_c, tc, mt, sa, cy, out, slot, True, ctl, size, 0)
-    row = (P[0], shares, v_c, a_c, g_c, dt, bt, has_bms, tc, mt, slot, True, out, sa, cy, np.zeros(6), ctl, size, 0)
+    claim = (P[0], shares, v_c, a_c, g_c, tc, mt, sa, cy, out, slot, True, ctl, size, 0, np.zeros(1, dtype=np.int64))
+    row = (P[0], shares, v_c, a_c, g_c, dt, bt, has_bms, tc, mt, slot, True, out, sa, cy, np.zeros(7), ctl, size, 0)
     names = {f"loss_stage{i + 1}_W": f"loss_{s}_W" for i, s in enumerate(extra["stage_names"])}
     return claim, row, out, names
 
@@ -154,6 +162,7 @@ def test_either_thread_alone_gives_the_same_series(monkeypatch, boomer, boomer_r
             helper.join(60.0)
             assert done == [qk.RING]  # it filled the ring, and left when no slot came free
             assert ctl[qk.CTL_DONE + qk.RING - 1] == 1 and ctl[qk.CTL_DONE + qk.RING] == 0
+            assert claim[-1][0] == 1  # and said so (the next runs back off)
         qk.run_row_shared(*row)
     finally:
         qk.close_shared(ctl)
@@ -197,12 +206,12 @@ def test_worker_can_be_turned_off(monkeypatch):
     monkeypatch.setattr(worker.os, "sched_getaffinity", lambda pid: {1})  # taskset, a cpuset, a batch job
     assert worker.usable_cpus() == 1 and not worker.available()
     monkeypatch.setattr(worker.os, "sched_getaffinity", lambda pid: {0, 1})
-    assert worker.available() and qk._shared(2)
-    assert not qk._shared(1)  # one chunk: nothing to share
+    assert worker.available() and drv._shared(2)
+    assert not drv._shared(1)  # one chunk: nothing to share
     import numba
 
     monkeypatch.setattr(numba.config, "DISABLE_JIT", True)  # the atomics need compiled code
-    assert not qk._shared(2)
+    assert not drv._shared(2)
 
 
 def test_atomic_fetch_add_from_two_threads():
@@ -267,7 +276,7 @@ def test_worker_is_replaced_in_a_forked_child(monkeypatch, boomer, slope_route):
     and the same numbers."""
     import multiprocessing as mp
 
-    monkeypatch.setattr(worker, "available", lambda: True)  # inherited by the forked child
+    _always_shared(monkeypatch)  # inherited by the forked child
     first = simulate_qss(boomer, slope_route, engine="compiled")  # the parent's helper is running
     _wait_for_the_helper()
     assert worker._state["pid"] == os.getpid()
@@ -310,3 +319,68 @@ def test_batched_dcdc_efficiency_with_one_auxiliary_load(boomer, slope_route):
     assert a.series["loss_dcdc_W"].shape == (2, len(slope_route.dt_s))
     np.testing.assert_allclose(a.series["loss_dcdc_W"], b.series["loss_dcdc_W"], rtol=1e-12)
     np.testing.assert_allclose(a.series["loss_dcdc_W"][:, 0], boomer.aux_power_W * (1 / np.array([0.9, 0.95]) - 1))
+
+
+def test_a_run_that_waited_long_for_the_helper_backs_off(monkeypatch, boomer, slope_route):
+    """A shared run in which the caller waited more than WAIT_LIMIT checks for the helper (its
+    thread descheduled: the other core is busy) makes the next BACKOFF_RUNS runs serial, then the
+    runs are shared again; the numbers are the same throughout."""
+    monkeypatch.setattr(worker, "available", lambda: True)
+    monkeypatch.setattr(drv, "_backoff", dict(drv._backoff, runs=0))
+    monkeypatch.setattr(drv, "WAIT_LIMIT", -1.0)  # any run counts as one that waited too long
+    first = simulate_qss(boomer, slope_route, engine="compiled")
+    assert drv._backoff["runs"] == drv.BACKOFF_RUNS
+    calls = []
+    monkeypatch.setattr(qk, "run_row_shared", lambda *a: calls.append(1) or qk.run_row(0, *a[:13], np.empty(
+        (qk.N_FIELDS, len(a[1]), min(qk.CHUNK, len(a[2])))), np.empty((4, min(qk.CHUNK, len(a[2])))), a[15]))
+    for _ in range(drv.BACKOFF_RUNS):
+        _assert_identical(first, simulate_qss(boomer, slope_route, engine="compiled"))
+    assert not calls and drv._backoff["runs"] == 0
+    simulate_qss(boomer, slope_route, engine="compiled")
+    assert calls == [1]
+
+
+def test_a_helper_that_left_a_full_ring_backs_off(monkeypatch):
+    """A helper that found the ring full and left (the caller was descheduled) raises its count:
+    the next BACKOFF_RUNS runs are serial."""
+    monkeypatch.setattr(worker, "available", lambda: True)
+    health = np.zeros(1, dtype=np.int64)
+    monkeypatch.setattr(drv, "_backoff", {"runs": 0, "seen": 0, "health": health})
+    assert drv._shared(2)
+    health[0] += 1  # as claim_chunks does when it leaves
+    assert [drv._shared(2) for _ in range(drv.BACKOFF_RUNS)] == [False] * drv.BACKOFF_RUNS
+    assert drv._shared(2)
+
+
+def test_the_first_shared_run_in_a_process_does_not_back_off(boomer, slope_route):
+    """A fresh process: the first compiled run loads the shared functions (from the numba cache, or
+    compiles them) while the helper only loads its code, so no back-off follows and the second run
+    is shared, with the same numbers. (A subprocess: this process has long loaded them.)"""
+    import subprocess
+    import sys
+
+    code = f"""
+import threading
+import numpy as np
+from rigenergy.numerics import worker
+worker.available = lambda: True
+from rigenergy.parameters.vehicle import load_vehicle
+from rigenergy.simulation.cycle import load_cycle
+from rigenergy.simulation.qss import simulate_qss
+from rigenergy.simulation import qss_driver as drv
+v, c = load_vehicle({str(boomer.source)!r}), load_cycle({str(slope_route.source)!r})
+submitted = []
+submit = worker.submit
+worker.submit = lambda fn, args: (submitted.append(int(args[12][0])), submit(fn, args))
+a = simulate_qss(v, c, engine="compiled")
+done = threading.Event()
+submit(done.set, ())
+assert done.wait(600)
+assert drv._backoff["health"][0] == 0 and drv._backoff["runs"] == 0, drv._backoff
+b = simulate_qss(v, c, engine="compiled")
+assert submitted[0] > 0 and submitted[-1] == 0, submitted  # warm-up (a closed run), then a real one
+assert all(np.array_equal(a.series[k], b.series[k]) for k in a.series)
+print("ok")
+"""
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=900)
+    assert out.returncode == 0 and out.stdout.strip() == "ok", out.stderr[-2000:]

@@ -460,7 +460,7 @@ def _kept(keep) -> tuple:
 
 def _simulate_compiled(vehicle: Vehicle, cycle: Cycle, battery_temperature_C, soc0_pct, keep) -> SimulationResult:
     """``engine="compiled"``: the kernel's series plus the cycle-level and constant ones."""
-    from rigenergy.simulation import qss_kernel  # numba only where the compiled engine runs
+    from rigenergy.simulation import qss_driver  # numba only where the compiled engine runs
     from rigenergy.simulation.qss_pack import cycle_arrays, memo
 
     b = vehicle.battery
@@ -474,7 +474,7 @@ def _simulate_compiled(vehicle: Vehicle, cycle: Cycle, battery_temperature_C, so
     if n_b is None and np.size(soc0) > 1:
         n_b = np.size(soc0)
     arrays = cycle_arrays(cycle)
-    series, extra = qss_kernel.run(vehicle, arrays, cycle.name, n_b, names, _needs_forward(keep), float(temp), soc0)
+    series, extra = qss_driver.run(vehicle, arrays, cycle.name, n_b, names, _needs_forward(keep), float(temp), soc0)
     const = _constant_series(vehicle, cycle, arrays, n_b)
     out = {k: series[k] if k in series else const(k) for k in names}
     meta = dict(memo(vehicle, "meta", lambda: _compiled_meta(vehicle, extra)), soc0_pct=soc0)

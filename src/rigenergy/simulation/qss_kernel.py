@@ -32,10 +32,10 @@ from rigenergy.components import torque_converter as tcm
 from rigenergy.components.chassis import (aerodynamic_force_N, grade_force_N, road_load_terms_N, rolling_force_N,
                                           wheel_force_N)
 from rigenergy.components.power_electronics import dc_power_W
-from rigenergy.numerics import atomic, jit, worker
+from rigenergy.numerics import atomic, jit
 from rigenergy.numerics.interp import interp_scalar
 from rigenergy.simulation.dynamic_kernel import _bilinear
-from rigenergy.simulation.qss_pack import PARAMS, _parameters, memo
+from rigenergy.simulation.qss_pack import PARAMS, SERIES
 from rigenergy.units import S_PER_H
 
 jit.register()  # the component functions below are compiled into the kernel (numerics.jit)
@@ -49,15 +49,6 @@ jit.register()  # the component functions below are compiled into the kernel (nu
  P_SOC_REGEN_MAX_PCT, P_FC_TEMPERATURE, P_FD_TEMPERATURE, P_I_DISCHARGE_CELL_A, P_I_CHARGE_CELL_A, P_U_MIN_CELL_V,
  P_U_MAX_CELL_V) = range(len(PARAMS))
 
-# the series the kernel writes (the others are cycle-level or constant and made by the caller)
-SERIES = ("wheel_power_W", "brake_power_W", "inertia_power_W", "wheel_inertia_power_W", "aerodynamic_power_W",
-          "rolling_power_W", "grade_power_W", "driveline_inertia_power_W", "loss_motor_W", "loss_inverter_W",
-          "loss_transmission_friction_W", "loss_torque_converter_W", "loss_stage1_W", "loss_stage2_W",
-          "loss_battery_W", "battery_internal_power_W", "battery_power_W", "battery_current_A",
-          "battery_voltage_V", "battery_ocv_V", "soc_pct", "soc_end_pct", "motor_speed_radps", "motor_torque_Nm",
-          "motor_electrical_power_W", "motor_mech_power_W", "lockup_engaged", "motor_torque_exceeded",
-          "battery_current_exceeded")
-_S = {name: i for i, name in enumerate(SERIES)}
 (S_WHEEL_POWER_W, S_BRAKE_POWER_W, S_INERTIA_POWER_W, S_WHEEL_INERTIA_POWER_W, S_AERODYNAMIC_POWER_W,
  S_ROLLING_POWER_W, S_GRADE_POWER_W, S_DRIVELINE_INERTIA_POWER_W, S_LOSS_MOTOR_W, S_LOSS_INVERTER_W,
  S_LOSS_TRANSMISSION_FRICTION_W, S_LOSS_TORQUE_CONVERTER_W, S_LOSS_STAGE1_W, S_LOSS_STAGE2_W, S_LOSS_BATTERY_W,
@@ -463,12 +454,11 @@ def run_batch(P, shares, v_c, a_c, g_c, dt, bt, has_bms_soc, tc, mt, slot, forwa
 # thread computes a value: the series are the serial ones bit for bit.
 CTL_USED, CTL_DONE = 8, 16  # cache lines of their own: the claims, the caller's progress, the flags
 RING = 8  # chunk slots of the scratch (1.8 MB with one branch): 4 made the helper wait, more gave nothing
-SPIN_LIMIT = 1_000_000  # checks of a full ring (a few ms: about a scheduler time slice) before the helper leaves
+SPIN_LIMIT = 20_000  # checks of a full ring (about 0.1 ms: the caller frees a slot every 40 us) before leaving
 
 
 @numba.njit(cache=True, _nrt=False, error_model="numpy")
-def _try_claim(ctl, n_chunks):
-    """The next chunk, claimed, if there is one and its slot is free now; -1 if not."""
+def _try_claim(ctl, n_chunks):  # the next chunk, claimed, if there is one and its slot is free now; else -1
     x = atomic.load_acquire(ctl, 0)
     if x < n_chunks and x < atomic.load_acquire(ctl, CTL_USED) + RING and atomic.compare_exchange(ctl, 0, x, x + 1):
         return x
@@ -488,20 +478,23 @@ def _fill(p, shares, v_c, a_c, g_c, tc, mt, sa, cy, out, slot, forward, ctl, siz
 
 
 @numba.njit(cache=True, nogil=True, _nrt=False, error_model="numpy")
-def claim_chunks(p, shares, v_c, a_c, g_c, tc, mt, sa, cy, out, slot, forward, ctl, size, r):
-    """The helper thread's part of a shared run: claim and fill chunks until none is left (or the
-    ring stays full for SPIN_LIMIT checks); returns how many it filled."""
+def claim_chunks(p, shares, v_c, a_c, g_c, tc, mt, sa, cy, out, slot, forward, ctl, size, r, health):
+    """The helper thread's part of a shared run: claim and fill chunks until none is left, or the
+    ring stays full for SPIN_LIMIT checks (then ``health[0]`` += 1); returns how many it filled."""
     n_chunks = (v_c.shape[0] + size - 1) // size
     done = 0
     spins = 0
-    while atomic.load_acquire(ctl, 0) < n_chunks and spins < SPIN_LIMIT:
+    while atomic.load_acquire(ctl, 0) < n_chunks:
         c = _try_claim(ctl, n_chunks)
-        if c < 0:
+        if c >= 0:
+            _fill(p, shares, v_c, a_c, g_c, tc, mt, sa, cy, out, slot, forward, ctl, size, r, c)
+            done += 1
+            spins = 0
+        elif spins == SPIN_LIMIT:
+            health[0] += 1
+            break
+        else:
             spins += 1
-            continue
-        _fill(p, shares, v_c, a_c, g_c, tc, mt, sa, cy, out, slot, forward, ctl, size, r, c)
-        done += 1
-        spins = 0
     return done
 
 
@@ -520,6 +513,8 @@ def run_row_shared(p, shares, v_c, a_c, g_c, dt, bt, has_bms_soc, tc, mt, slot, 
             x = _try_claim(ctl, n_chunks)
             if x >= 0:
                 _fill(p, shares, v_c, a_c, g_c, tc, mt, sa, cy, out, slot, forward, ctl, size, r, x)
+            else:
+                status[6] += 1.0  # a check spent waiting for the helper's chunk
         k0, k1 = c * size, min(n, c * size + size)
         o = k0 - (c % RING) * size
         corrected = status[5]
@@ -532,68 +527,6 @@ def run_row_shared(p, shares, v_c, a_c, g_c, dt, bt, has_bms_soc, tc, mt, slot, 
 
 
 @numba.njit(cache=True, _nrt=False)
-def close_shared(ctl):
-    """End a shared run, however the caller left it: nothing more to claim or to wait for."""
+def close_shared(ctl):  # end a shared run, however the caller left it: nothing to claim or wait for
     atomic.fetch_add(ctl, 0, ctl.shape[0])
     atomic.store_release(ctl, CTL_USED, ctl.shape[0])
-
-
-def _shared(n_chunks: int) -> bool:
-    """Whether a single run of ``n_chunks`` chunks is shared with the helper thread."""
-    return n_chunks > 1 and worker.available() and not numba.config.DISABLE_JIT
-
-
-# ---------------------------------------------------------------------------------------- driver
-def run(vehicle, cycle_arrays, cycle_name, n_batch, names, forward: bool, temperature_C, soc0_pct):
-    """Run the kernel for ``n_batch`` rows (None: unbatched) over ``cycle_arrays`` (the intervals'
-    mean speed, acceleration, grade and length): a batch's rows in parallel, a single run shared
-    with the helper thread when one is available (:func:`rigenergy.numerics.worker.available`),
-    else serial; returns ({name: array} for the kernel's series
-    among ``names`` -- stage losses under their stage names --, extras)."""
-    from rigenergy.errors import BatteryLimitError
-
-    n = 1 if n_batch is None else n_batch
-    if np.ndim(soc0_pct) == 0:
-        key = ("parameters", n, float(temperature_C), float(soc0_pct))
-        P, shares, bt, has_bms_soc, tc, mt, extra = memo(vehicle, key, lambda: _parameters(vehicle, n, temperature_C,
-                                                                                          soc0_pct))
-    else:
-        P, shares, bt, has_bms_soc, tc, mt, extra = _parameters(vehicle, n, temperature_C, soc0_pct)
-    stage_key = {f"loss_{s}_W": f"loss_stage{i + 1}_W" for i, s in enumerate(extra["stage_names"])}
-    wanted = [stage_key.get(k, k) for k in names]
-    kernel_names = [k for k in wanted if k in _S]
-    slot = np.full(len(SERIES), -1, dtype=np.int64)
-    for j, k in enumerate(kernel_names):
-        slot[_S[k]] = j
-    v_c, a_c, g_c, dt = (np.ascontiguousarray(x, dtype=float) for x in cycle_arrays)
-    out = np.empty((len(kernel_names), n, len(v_c)))
-    status = np.zeros((n, 6))
-    size = max(1, min(CHUNK, len(v_c)))
-    n_chunks = -(-len(v_c) // size)
-    if n == 1 and _shared(n_chunks):
-        width = min(RING, n_chunks) * size
-        sa, cy = np.empty((N_FIELDS, len(shares), width)), np.empty((4, width))
-        ctl = np.zeros(CTL_DONE + n_chunks, dtype=np.int64)
-        try:
-            worker.submit(claim_chunks, (P[0], shares, v_c, a_c, g_c, tc, mt, sa, cy, out, slot, forward, ctl, size, 0))
-            run_row_shared(P[0], shares, v_c, a_c, g_c, dt, bt, has_bms_soc, tc, mt, slot, forward, out, sa, cy,
-                           status[0], ctl, size, 0)
-        finally:  # also on an error or an interrupt: the helper stops claiming
-            close_shared(ctl)
-    elif n == 1:
-        run_row(0, P[0], shares, v_c, a_c, g_c, dt, bt, has_bms_soc, tc, mt, slot, forward, out,
-                np.empty((N_FIELDS, len(shares), size)), np.empty((4, size)), status[0])
-    else:
-        run_batch(P, shares, v_c, a_c, g_c, dt, bt, has_bms_soc, tc, mt, slot, forward, out, status, CHUNK)
-    bad = np.flatnonzero(status[:, 0])
-    if bad.size:
-        k, p_W, p_max = status[bad[0], :3]
-        raise BatteryLimitError(
-            f"battery cannot deliver {p_W / 1e3:.1f} kW in cycle '{cycle_name}' (interval {int(k) - 1}): the "
-            f"OCV-R limit OCV^2/(4R) is {p_max / 1e3:.1f} kW; use a larger pack or less power")
-    series = {}
-    for k, w in zip(names, wanted):
-        if w in _S:
-            a = out[kernel_names.index(w)]
-            series[k] = a[0] if n_batch is None else a
-    return series, extra

@@ -24,6 +24,16 @@ PARAMS = ("mass_kg", "rolling_resistance", "air_density_kgm3", "frontal_area_m2"
           "u_min_cell_V", "u_max_cell_V")
 _P = {name: i for i, name in enumerate(PARAMS)}
 
+# the series the kernel writes (the others are cycle-level or constant and made by the caller)
+SERIES = ("wheel_power_W", "brake_power_W", "inertia_power_W", "wheel_inertia_power_W", "aerodynamic_power_W",
+          "rolling_power_W", "grade_power_W", "driveline_inertia_power_W", "loss_motor_W", "loss_inverter_W",
+          "loss_transmission_friction_W", "loss_torque_converter_W", "loss_stage1_W", "loss_stage2_W",
+          "loss_battery_W", "battery_internal_power_W", "battery_power_W", "battery_current_A",
+          "battery_voltage_V", "battery_ocv_V", "soc_pct", "soc_end_pct", "motor_speed_radps", "motor_torque_Nm",
+          "motor_electrical_power_W", "motor_mech_power_W", "lockup_engaged", "motor_torque_exceeded",
+          "battery_current_exceeded")
+_S = {name: i for i, name in enumerate(SERIES)}
+
 
 _MEMO: dict = {}
 

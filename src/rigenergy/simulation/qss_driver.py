@@ -1,0 +1,101 @@
+"""The driver of the compiled quasi-static engine (:func:`rigenergy.simulation.qss.simulate_qss`
+with ``engine="compiled"``): the kernel's inputs (:mod:`rigenergy.simulation.qss_pack`), its
+output arrays, and the choice between a batch (rows in parallel), a single run shared with the
+helper thread (:mod:`rigenergy.numerics.worker`) and the serial single run
+(:mod:`rigenergy.simulation.qss_kernel`). Imports numba through the kernel: imported only when
+the compiled engine is asked for.
+"""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+
+from rigenergy.numerics import worker
+from rigenergy.simulation import qss_kernel as kernel
+from rigenergy.simulation.qss_pack import _S, SERIES, _parameters, memo
+
+WAIT_LIMIT, BACKOFF_RUNS = 200_000, 50  # the caller's checks waiting (about 1 ms), and the serial runs then
+_backoff = {"runs": 0, "seen": 0, "health": np.zeros(1, dtype=np.int64)}  # health[0]: helpers that left
+
+
+def _shared(n_chunks: int) -> bool:
+    """Whether a run of ``n_chunks`` chunks is shared: not one chunk, nor for BACKOFF_RUNS runs after a
+    sign of a busy machine (a helper that found the ring full and left, a caller that waited WAIT_LIMIT
+    checks for the helper: one of the two threads was descheduled, and two threads then cost more)."""
+    if _backoff["health"][0] != _backoff["seen"]:
+        _backoff.update(runs=BACKOFF_RUNS, seen=int(_backoff["health"][0]))
+    if _backoff["runs"] > 0:
+        _backoff["runs"] -= 1
+        return False
+    return n_chunks > 1 and worker.available() and not numba.config.DISABLE_JIT
+
+
+
+
+def _loaded() -> bool:
+    """Both functions of a shared run are loaded in this process. Before, a first call loads them
+    (from the numba cache, or compiles them): a helper started with it would find the ring full,
+    leave and make the next runs back off."""
+    return all(getattr(f, "signatures", True) for f in (kernel.run_row_shared, kernel.claim_chunks))
+
+
+def run(vehicle, cycle_arrays, cycle_name, n_batch, names, forward: bool, temperature_C, soc0_pct):
+    """Run the kernel for ``n_batch`` rows (None: unbatched) over ``cycle_arrays`` (the intervals'
+    mean speed, acceleration, grade and length): a batch's rows in parallel, a single run shared
+    with the helper thread when one is available (:func:`rigenergy.numerics.worker.available`),
+    else serial; returns ({name: array} for the kernel's series
+    among ``names`` -- stage losses under their stage names --, extras)."""
+    from rigenergy.errors import BatteryLimitError
+
+    n = 1 if n_batch is None else n_batch
+    if np.ndim(soc0_pct) == 0:
+        key = ("parameters", n, float(temperature_C), float(soc0_pct))
+        P, shares, bt, has_bms_soc, tc, mt, extra = memo(vehicle, key, lambda: _parameters(vehicle, n, temperature_C,
+                                                                                          soc0_pct))
+    else:
+        P, shares, bt, has_bms_soc, tc, mt, extra = _parameters(vehicle, n, temperature_C, soc0_pct)
+    stage_key = {f"loss_{s}_W": f"loss_stage{i + 1}_W" for i, s in enumerate(extra["stage_names"])}
+    wanted = [stage_key.get(k, k) for k in names]
+    kernel_names = [k for k in wanted if k in _S]
+    slot = np.full(len(SERIES), -1, dtype=np.int64)
+    for j, k in enumerate(kernel_names):
+        slot[_S[k]] = j
+    v_c, a_c, g_c, dt = (np.ascontiguousarray(x, dtype=float) for x in cycle_arrays)
+    out = np.empty((len(kernel_names), n, len(v_c)))
+    status = np.zeros((n, 7))
+    size = max(1, min(kernel.CHUNK, len(v_c)))
+    n_chunks = -(-len(v_c) // size)
+    if n == 1 and _shared(n_chunks):
+        width = min(kernel.RING, n_chunks) * size
+        sa, cy = np.empty((kernel.N_FIELDS, len(shares), width)), np.empty((4, width))
+        ctl = np.zeros(kernel.CTL_DONE + n_chunks, dtype=np.int64)
+        args = (P[0], shares, v_c, a_c, g_c, tc, mt, sa, cy, out, slot, forward, ctl, size, 0, _backoff["health"])
+        try:
+            if _loaded():
+                worker.submit(kernel.claim_chunks, args)
+            else:  # the first run in this process: the caller alone, the helper only loads its code
+                worker.submit(kernel.claim_chunks, args[:12] + (np.full_like(ctl, n_chunks),) + args[13:])
+            kernel.run_row_shared(P[0], shares, v_c, a_c, g_c, dt, bt, has_bms_soc, tc, mt, slot, forward, out, sa, cy,
+                                  status[0], ctl, size, 0)
+        finally:  # also on an error or an interrupt: the helper stops claiming
+            kernel.close_shared(ctl)
+        if status[0, 6] > WAIT_LIMIT:
+            _backoff["runs"] = BACKOFF_RUNS
+    elif n == 1:
+        kernel.run_row(0, P[0], shares, v_c, a_c, g_c, dt, bt, has_bms_soc, tc, mt, slot, forward, out,
+                np.empty((kernel.N_FIELDS, len(shares), size)), np.empty((4, size)), status[0])
+    else:
+        kernel.run_batch(P, shares, v_c, a_c, g_c, dt, bt, has_bms_soc, tc, mt, slot, forward, out, status, kernel.CHUNK)
+    bad = np.flatnonzero(status[:, 0])
+    if bad.size:
+        k, p_W, p_max = status[bad[0], :3]
+        raise BatteryLimitError(
+            f"battery cannot deliver {p_W / 1e3:.1f} kW in cycle '{cycle_name}' (interval {int(k) - 1}): the "
+            f"OCV-R limit OCV^2/(4R) is {p_max / 1e3:.1f} kW; use a larger pack or less power")
+    series = {}
+    for k, w in zip(names, wanted):
+        if w in _S:
+            a = out[kernel_names.index(w)]
+            series[k] = a[0] if n_batch is None else a
+    return series, extra
