@@ -70,9 +70,11 @@ def main() -> list[dict]:
                        cpu_ratio_to_reference=round(cpu["compiled, one thread"] / cpu["ref"], 3)))
     rows.append(report("  (compiled, keep=battery_internal_power_W only)", q1, None, ratio_to_reference=round(q1 / r, 3),
                        cpu_ratio_to_reference=round(cpu["compiled, one series"] / cpu["ref"], 3)))
+    from rigenergy.simulation import qss_driver
+
     rows.append(goal("QSS single 45 min @ 10 Hz (engine='compiled')", q, 1.5, reference=r,
                      ref_name="bare numpy road load", note=f"(process CPU ratio {cpu['compiled'] / cpu['ref']:.3f}: "
-                     "two threads on a two-CPU machine)"))
+                     f"two threads on a two-CPU machine; back-offs to one thread: {qss_driver._backoff['count']})"))
 
     # ---- batch of 1000 at 1 Hz, only the battery's internal power, vs a loop of single calls
     c1 = c10.resampled(1.0)

@@ -16,7 +16,8 @@ from rigenergy.simulation import qss_kernel as kernel
 from rigenergy.simulation.qss_pack import _S, SERIES, _parameters, memo
 
 WAIT_LIMIT, BACKOFF_RUNS = 200_000, 50  # the caller's checks waiting (about 1 ms), and the serial runs then
-_backoff = {"runs": 0, "seen": 0, "health": np.zeros(1, dtype=np.int64)}  # health[0]: helpers that left
+_backoff = {"runs": 0, "seen": 0, "health": np.zeros(1, dtype=np.int64), "count": 0}  # health[0]: helpers that
+# left a full ring; count: back-offs so far (the benchmark prints it)
 
 
 def _shared(n_chunks: int) -> bool:
@@ -24,7 +25,7 @@ def _shared(n_chunks: int) -> bool:
     sign of a busy machine (a helper that found the ring full and left, a caller that waited WAIT_LIMIT
     checks for the helper: one of the two threads was descheduled, and two threads then cost more)."""
     if _backoff["health"][0] != _backoff["seen"]:
-        _backoff.update(runs=BACKOFF_RUNS, seen=int(_backoff["health"][0]))
+        _backoff.update(runs=BACKOFF_RUNS, seen=int(_backoff["health"][0]), count=_backoff["count"] + 1)
     if _backoff["runs"] > 0:
         _backoff["runs"] -= 1
         return False
@@ -81,7 +82,7 @@ def run(vehicle, cycle_arrays, cycle_name, n_batch, names, forward: bool, temper
         finally:  # also on an error or an interrupt: the helper stops claiming
             kernel.close_shared(ctl)
         if status[0, 6] > WAIT_LIMIT:
-            _backoff["runs"] = BACKOFF_RUNS
+            _backoff.update(runs=BACKOFF_RUNS, count=_backoff["count"] + 1)
     elif n == 1:
         kernel.run_row(0, P[0], shares, v_c, a_c, g_c, dt, bt, has_bms_soc, tc, mt, slot, forward, out,
                 np.empty((kernel.N_FIELDS, len(shares), size)), np.empty((4, size)), status[0])
