@@ -345,11 +345,11 @@ def test_a_helper_that_left_a_full_ring_backs_off(monkeypatch):
     the next BACKOFF_RUNS runs are serial."""
     monkeypatch.setattr(worker, "available", lambda: True)
     health = np.zeros(1, dtype=np.int64)
-    monkeypatch.setattr(drv, "_backoff", {"runs": 0, "seen": 0, "health": health})
+    monkeypatch.setattr(drv, "_backoff", {"runs": 0, "seen": 0, "health": health, "count": 0})
     assert drv._shared(2)
     health[0] += 1  # as claim_chunks does when it leaves
     assert [drv._shared(2) for _ in range(drv.BACKOFF_RUNS)] == [False] * drv.BACKOFF_RUNS
-    assert drv._shared(2)
+    assert drv._shared(2) and drv._backoff["count"] == 1
 
 
 def test_the_first_shared_run_in_a_process_does_not_back_off(boomer, slope_route):
