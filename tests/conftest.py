@@ -246,6 +246,17 @@ def wf():
                       dry_run_jobs=dry_run_jobs, comparable=comparable)
 
 
+@pytest.fixture(scope="session")
+def shipped_build(tmp_path_factory, wf) -> Path:
+    """A copy of the repository with the shipped logs and profiles (``data``, ``profiles``) and the
+    shipped config, in which ``snakemake --cores 2 report`` has run: built once per session for the
+    tests that only read it (the browser test's report, the faults tests' clean DDP outputs).
+    Tests that edit or rebuild a build make their own copy."""
+    repo = copy_repository(tmp_path_factory.mktemp("shipped_build") / "repo", extra=("data", "profiles"))
+    run_snakemake(repo, "--cores", "2", "report")
+    return repo
+
+
 def pytest_collection_modifyitems(config, items):
     """Tests under tests/workflow run Snakemake: marked ``workflow`` (and ``slow`` where their
     module says so); the rest are ``unit``."""

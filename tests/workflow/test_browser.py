@@ -150,13 +150,12 @@ MAX_HEIGHT_PX = 15000
 
 
 @pytest.fixture(scope="module")
-def built_report(tmp_path_factory, wf) -> Path:
-    """A copy of the repository (shipped logs, default profile) in which the report was built."""
+def built_report(request) -> Path:
+    """A copy of the repository (shipped logs, default profile) in which the report was built
+    (``snakemake --cores 2 report``; the session's ``shipped_build``, which these tests only read)."""
     if chromium() is None:
         pytest.skip("chromium is not installed (apt-get install chromium; .ci/run does)")
-    repo = wf.copy_repository(tmp_path_factory.mktemp("browser") / "repo", extra=("data", "profiles"))
-    wf.run_snakemake(repo, "--cores", "2", "report")
-    return repo
+    return request.getfixturevalue("shipped_build")
 
 
 def _shots_dir(repo: Path) -> Path:

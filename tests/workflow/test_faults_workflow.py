@@ -150,10 +150,11 @@ def _jobs(repo: Path) -> list[int]:
 
 
 @pytest.fixture(scope="module")
-def clean_case(tmp_path_factory, wf):
-    repo = wf.copy_repository(tmp_path_factory.mktemp("clean") / "repo", extra=("data", "profiles"))
-    wf.run_snakemake(repo, "--cores", "2", TARGET)
-    return _outputs(repo, wf)
+def clean_case(shipped_build, wf):
+    """The case's outputs from a clean, uninterrupted run in a copy of the repository with the same
+    config (the session's ``shipped_build``: its `report` target includes TARGET and every output of
+    the same DDP job, made by the same rule from the same inputs as a run of TARGET alone)."""
+    return _outputs(shipped_build, wf)
 
 
 @pytest.mark.slow

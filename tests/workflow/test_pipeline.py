@@ -8,6 +8,8 @@ command resumes the same way (outputs are written atomically, so nothing half-wr
 from __future__ import annotations
 
 import os
+import re
+import shutil
 import signal
 import subprocess
 import sys
@@ -20,13 +22,16 @@ import yaml
 ROOT = Path(__file__).resolve().parents[2]
 pytestmark = pytest.mark.slow
 
-#: smaller budgets, same structure (the overlay is merged into config/config.yaml)
+#: smaller budgets, same structure (the overlay is merged into config/config.yaml). The calibration
+#: seeds differ from the committed record's, so rule discrepancy_calibration computes (the path the
+#: interrupted run is killed in); one seed is enough for that: the job still takes several seconds
+#: and two threads, and its result has every key the downstream stages and the report read.
 REDUCED = {
     "estimation": {"ga": {"pop_size": 8, "n_gen": 3}, "hybrid_ga": {"pop_size": 6, "n_gen": 2}, "map_points": 9},
     "design": {"sensitivity": {"global": {"base_samples": 16, "num_resamples": 20}},
                "configurations": {"robustness": {"samples": 24}}},
     "ddp": {"grid": {"ds_m": 4.0, "n_speeds": 120}},
-    "discrepancy": {"calibration": {"seeds": [1001, 1002]}},
+    "discrepancy": {"calibration": {"seeds": [1001]}},
 }
 
 
@@ -57,6 +62,29 @@ def reference(tmp_path_factory, wf):
     return repo, _results(repo, wf)
 
 
+@pytest.fixture(scope="module")
+def again(tmp_path_factory, wf) -> Path:
+    """A second, independent build: a fresh copy of the repository with the same config."""
+    repo = _copy(tmp_path_factory.mktemp("pipeline") / "again", wf)
+    wf.run_snakemake(repo, "--cores", "2", "report")
+    return repo
+
+
+def _from_calibration_on(repo: Path, wf) -> list[tuple[str, list[str]]]:
+    """(rule, outputs and logs) of rule discrepancy_calibration and of every job after it, as a dry
+    run with ``--forcerun discrepancy_calibration`` schedules them."""
+    out = wf.run_snakemake(repo, "--dry-run", "--cores", "1", "--quiet", "host", "--forcerun",
+                           "discrepancy_calibration", "--", "report")
+    jobs = []
+    for line in out.splitlines():
+        m = re.match(r"^(?:local)?rule (\w+):$", line.strip())
+        if m:
+            jobs.append((m.group(1), []))
+        elif jobs and line.strip().startswith(("output:", "log:")):
+            jobs[-1][1].extend(p.strip() for p in line.split(":", 1)[1].split(","))
+    return jobs
+
+
 def test_full_pipeline_builds_every_stage(reference):
     repo, files = reference
     for part in ("results/logs/tv-track-01.parquet", "results/estimation/transmission.json",
@@ -70,19 +98,35 @@ def test_full_pipeline_builds_every_stage(reference):
         assert f'<section id="{anchor}">' in html, anchor
 
 
-def test_same_config_gives_byte_identical_results(reference, tmp_path, wf):
+def test_same_config_gives_byte_identical_results(reference, again, wf):
     _, files = reference
-    repo = _copy(tmp_path / "again", wf)
-    wf.run_snakemake(repo, "--cores", "2", "report")
-    again = _results(repo, wf)
+    again = _results(again, wf)
     assert set(again) == set(files)
     different = [k for k in files if files[k] != again[k]]
     assert not different, different
 
 
-def test_interrupted_run_resumes_to_the_same_report(reference, tmp_path, wf):
+def test_interrupted_run_resumes_to_the_same_report(reference, again, tmp_path, wf):
+    """A run killed mid-way, in the discrepancy calibration, resumes with the plain command to the
+    reference's results. The run starts where the calibration is next: a copy of the independent
+    build ``again`` (results and Snakemake's metadata) without the outputs and logs of the
+    calibration and of every job after it -- the state a run from scratch is in when the
+    calibration starts (a two-thread job: nothing else runs beside it), without rebuilding the
+    upstream stages a third time. Every compared file is still made apart from the reference."""
     _, files = reference
-    repo = _copy(tmp_path / "killed", wf)
+    repo = tmp_path / "killed"
+    shutil.copytree(again, repo, symlinks=True, ignore=shutil.ignore_patterns("__pycache__", "locks"))
+    redo = _from_calibration_on(repo, wf)
+    assert "discrepancy_calibration" in {rule for rule, _ in redo}, redo
+    assert {"discrepancy", "html_report"} <= {rule for rule, _ in redo}, redo
+    for _, paths in redo:
+        for p in paths:
+            path = repo / p
+            if path.is_dir():
+                shutil.rmtree(path)
+            else:
+                path.unlink(missing_ok=True)
+    assert {rule for rule, _ in wf.dry_run_jobs(repo, "report")} == {rule for rule, _ in redo}
     env = dict(os.environ, PATH=f"{Path(sys.executable).parent}{os.pathsep}{os.environ.get('PATH', '')}")
     proc = subprocess.Popen([wf.snakemake, "--cores", "2", "report"], cwd=repo, env=env, stdout=subprocess.DEVNULL,
                             stderr=subprocess.DEVNULL, start_new_session=True)
