@@ -30,11 +30,11 @@ def duty_runs(repo: Path) -> dict[str, Path]:
 
 
 @pytest.fixture(scope="module")
-def built(tmp_path_factory, wf) -> Path:
-    """A copy of the repository in which ``snakemake --cores 2 report`` has run."""
-    repo = wf.copy_repository(tmp_path_factory.mktemp("workflow") / "repo")
-    wf.run_snakemake(repo, "--cores", "2", "report")
-    return repo
+def built(shipped_build) -> Path:
+    """A copy of the repository (with the shipped logs and profiles) in which ``snakemake --cores 2
+    report`` has run: the session's ``shipped_build``, which the tests here only read; the tests
+    that edit or rebuild work on a copy of it (:func:`rebuilt_copy`)."""
+    return shipped_build
 
 
 def rebuilt_copy(built: Path, dest: Path) -> Path:
@@ -114,7 +114,8 @@ def test_params_edit_reruns_only_the_report(built, tmp_path, wf):
 
 # ----------------------------------------------------------------------------- 3. byte-stable
 
-def test_rebuild_is_byte_identical(built, wf):
+def test_rebuild_is_byte_identical(built, tmp_path, wf):
+    built = rebuilt_copy(built, tmp_path / "repo")  # the copy keeps the files' modification times
     files = [built / "reports" / "report.html",
              *sorted(p for p in (built / "results").rglob("*") if p.is_file() and p.suffix in (".json", ".png", ".csv", ".parquet")
                      and "benchmarks" not in p.parts and p.name != "timings.json")]
