@@ -170,8 +170,10 @@ import json as _json
 import os as _os
 import re as _re
 import shutil as _shutil
+import signal as _signal
 import subprocess as _subprocess
 import sys as _sys
+import threading as _threading
 from types import SimpleNamespace as _Namespace
 
 _IGNORE = _shutil.ignore_patterns("__pycache__", "*.egg-info", ".pytest_cache")
@@ -187,8 +189,7 @@ def _snakemake_exe() -> str | None:
 
 def run_snakemake(repo: Path, *args: str) -> str:
     """Snakemake in ``repo``; fails the test with the end of its output when it fails."""
-    env = dict(_os.environ, PATH=f"{Path(_sys.executable).parent}{_os.pathsep}{_os.environ.get('PATH', '')}")
-    proc = _subprocess.run([_snakemake_exe(), *args], cwd=repo, env=env, capture_output=True, text=True, timeout=600)
+    proc = _subprocess.run([_snakemake_exe(), *args], cwd=repo, env=_env(), capture_output=True, text=True, timeout=600)
     out = proc.stdout + proc.stderr
     assert proc.returncode == 0, f"snakemake {' '.join(args)} failed ({proc.returncode}):\n{out[-6000:]}"
     return out
@@ -236,25 +237,182 @@ def comparable(path: Path) -> bytes:
     return data
 
 
+def _env() -> dict:
+    return dict(_os.environ, PATH=f"{Path(_sys.executable).parent}{_os.pathsep}{_os.environ.get('PATH', '')}")
+
+
+class _BackgroundBuilds:
+    """Workflow builds (a repository copy, then one Snakemake command in it) that the collected tests
+    need, run one after another in a background thread from the start of the session, so that they
+    overlap the unit tests (which use one core most of the time) instead of running after them.
+
+    A build is named by a spec ``(name, prepare, args)``: ``prepare(base_dir, wf)`` makes the copy
+    and returns it, ``args`` are Snakemake's arguments. :meth:`result` waits for the build (queueing
+    it first if the session did not start it) and fails the test, as :func:`run_snakemake` does,
+    with the end of Snakemake's output when the command failed. The build is the same command in
+    the same kind of copy as before; only its start is earlier. It starts at nice 10, so that it takes
+    the cores the tests leave idle rather than slowing them down; as soon as a test waits for a build,
+    the running one goes back to the normal priority (where the user may raise it: as root) and the
+    next ones start at it."""
+
+    def __init__(self):
+        self._cv = _threading.Condition()
+        self._queue: list = []
+        self._state: dict = {}    # name -> None (queued or running) or (repo, returncode, output)
+        self._proc = None
+        self._thread = None
+        self._closed = False
+        self._waiting = 0
+        self._basetemp = None
+        self.config = None
+
+    def queue(self, spec) -> None:
+        name = spec[0]
+        if self._basetemp is None and _threading.current_thread() is _threading.main_thread():
+            self._basetemp = self.base_dir()
+        with self._cv:
+            if name in self._state or self._closed:
+                return
+            self._state[name] = None
+            self._queue.append(spec)
+            if self._thread is None:
+                self._thread = _threading.Thread(target=self._work, name="rigenergy-builds", daemon=True)
+                self._thread.start()
+            self._cv.notify_all()
+
+    def result(self, name: str, prepare, args) -> Path:
+        self.queue((name, prepare, tuple(args)))
+        with self._cv:
+            self._waiting += 1
+            self._normal_priority()
+            while name in self._state and self._state[name] is None and not self._closed:
+                self._cv.wait()
+                self._normal_priority()
+            self._waiting -= 1
+            if self._state.get(name) is None:
+                pytest.fail(f"build {name}: the session's builds were stopped")
+            repo, code, out = self._state[name]
+        assert code == 0, f"snakemake {' '.join(args)} failed ({code}):\n{out[-6000:]}"
+        return repo
+
+    def _normal_priority(self) -> None:
+        proc = self._proc
+        if proc is not None and proc.poll() is None:
+            try:
+                _os.setpriority(_os.PRIO_PGRP, proc.pid, 0)
+            except OSError:  # not allowed to lower the niceness again (not root): the build goes on at 10
+                pass
+
+    def base_dir(self) -> Path | None:
+        """The session's pytest base temporary directory (made here, in the main thread), or None."""
+        factory = getattr(self.config, "_tmp_path_factory", None)
+        return factory.getbasetemp() if factory is not None else None
+
+    def _base(self, name: str) -> Path:
+        import tempfile  # mkdtemp, not the factory's mktemp: the tests' own tmp_path calls run meanwhile
+
+        return Path(tempfile.mkdtemp(prefix=f"{name}-", dir=self._basetemp))
+
+    def _work(self) -> None:
+        helpers = _helpers()
+        while True:
+            with self._cv:
+                while not self._queue and not self._closed:
+                    self._cv.wait()
+                if self._closed:
+                    return
+                name, prepare, args = self._queue.pop(0)
+            repo, code, out = None, -1, ""
+            try:
+                repo = prepare(self._base(name), helpers)
+                with self._cv:
+                    if self._closed:
+                        return
+                    nice = [] if self._waiting or not _shutil.which("nice") else ["nice", "-n", "10"]
+                    self._proc = _subprocess.Popen([*nice, _snakemake_exe(), *args], cwd=repo, env=_env(), text=True,
+                                                   stdout=_subprocess.PIPE, stderr=_subprocess.STDOUT,
+                                                   process_group=0)  # own group, the session's (autogroup) share
+                try:
+                    out, _ = self._proc.communicate(timeout=1800)
+                except _subprocess.TimeoutExpired:
+                    _os.killpg(self._proc.pid, _signal.SIGTERM)
+                    out, _ = self._proc.communicate()
+                    out += "\n(background build: no end after 1800 s)"
+                code = self._proc.returncode
+            except Exception as exc:  # the copy failed: the test that waits for it reports this
+                out = f"{out}\n(background build {name}: {type(exc).__name__}: {exc})"
+            with self._cv:
+                self._proc = None
+                self._state[name] = (repo, code, out)
+                self._cv.notify_all()
+
+    def close(self) -> None:
+        """Stop the builds (the session ends): the running one's process group gets SIGTERM."""
+        with self._cv:
+            self._closed = True
+            proc = self._proc
+            self._cv.notify_all()
+        if proc is not None and proc.poll() is None:
+            try:
+                _os.killpg(proc.pid, _signal.SIGTERM)
+            except OSError:
+                pass
+
+
+_BUILDS = _BackgroundBuilds()
+
+
+def _helpers() -> _Namespace:
+    return _Namespace(snakemake=_snakemake_exe(), run_snakemake=run_snakemake, copy_repository=copy_repository,
+                      dry_run_jobs=dry_run_jobs, comparable=comparable, build=_BUILDS.result)
+
+
 @pytest.fixture(scope="session")
 def wf():
-    """The workflow helpers; skips the test where Snakemake (the "workflow" extra) is missing."""
+    """The workflow helpers; skips the test where Snakemake (the "workflow" extra) is missing.
+    ``wf.build(name, prepare, args)`` is a (background) build (:class:`_BackgroundBuilds`)."""
     exe = _snakemake_exe()
     if exe is None:  # pragma: no cover - the "workflow" extra is not installed
         pytest.skip("snakemake is not installed")
-    return _Namespace(snakemake=exe, run_snakemake=run_snakemake, copy_repository=copy_repository,
-                      dry_run_jobs=dry_run_jobs, comparable=comparable)
+    return _helpers()
+
+
+def _prepare_shipped(base: Path, wf) -> Path:
+    return wf.copy_repository(base / "repo", extra=("data", "profiles"))
+
+
+#: fixture name -> build spec of the builds defined here; a test module may define its own
+#: ``BACKGROUND_BUILDS`` (its module-scoped fixtures that call ``wf.build`` with the spec)
+BACKGROUND_BUILDS = {"shipped_build": ("shipped_build", _prepare_shipped, ("--cores", "2", "report"))}
 
 
 @pytest.fixture(scope="session")
-def shipped_build(tmp_path_factory, wf) -> Path:
+def shipped_build(wf) -> Path:
     """A copy of the repository with the shipped logs and profiles (``data``, ``profiles``) and the
     shipped config, in which ``snakemake --cores 2 report`` has run: built once per session for the
-    tests that only read it (the browser test's report, the faults tests' clean DDP outputs).
-    Tests that edit or rebuild a build make their own copy."""
-    repo = copy_repository(tmp_path_factory.mktemp("shipped_build") / "repo", extra=("data", "profiles"))
-    run_snakemake(repo, "--cores", "2", "report")
-    return repo
+    tests that only read it (the browser test's report, test_workflow's report and notebook, the
+    faults tests' clean DDP outputs). Tests that edit or rebuild a build make their own copy."""
+    return wf.build(*BACKGROUND_BUILDS["shipped_build"])
+
+
+def pytest_configure(config):
+    _BUILDS.config = config
+
+
+def pytest_collection_finish(session):
+    """Start the builds that the collected (selected) tests need, in the order of the tests."""
+    if _snakemake_exe() is None or session.config.getoption("collectonly", False):
+        return
+    for item in session.items:
+        specs = dict(BACKGROUND_BUILDS)
+        specs.update(getattr(getattr(item, "module", None), "BACKGROUND_BUILDS", None) or {})
+        for fixture, spec in specs.items():
+            if fixture in getattr(item, "fixturenames", ()):
+                _BUILDS.queue(spec)
+
+
+def pytest_unconfigure(config):
+    _BUILDS.close()
 
 
 def pytest_collection_modifyitems(config, items):

@@ -150,12 +150,12 @@ MAX_HEIGHT_PX = 15000
 
 
 @pytest.fixture(scope="module")
-def built_report(request) -> Path:
+def built_report(shipped_build) -> Path:
     """A copy of the repository (shipped logs, default profile) in which the report was built
     (``snakemake --cores 2 report``; the session's ``shipped_build``, which these tests only read)."""
     if chromium() is None:
         pytest.skip("chromium is not installed (apt-get install chromium; .ci/run does)")
-    return request.getfixturevalue("shipped_build")
+    return shipped_build
 
 
 def _shots_dir(repo: Path) -> Path:

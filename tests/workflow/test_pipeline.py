@@ -55,19 +55,25 @@ def _results(repo: Path, wf) -> dict:
     return {str(p.relative_to(repo)): wf.comparable(p) for p in files}
 
 
+#: the two builds of this module (fixture -> build spec): each a fresh copy with the reduced config
+#: in which ``snakemake --cores 2 report`` runs; started in the background at the start of the
+#: session (tests/conftest.py), so that they overlap the unit tests
+BACKGROUND_BUILDS = {
+    "reference": ("pipeline_reference", lambda base, wf: _copy(base / "ref", wf), ("--cores", "2", "report")),
+    "again": ("pipeline_again", lambda base, wf: _copy(base / "again", wf), ("--cores", "2", "report")),
+}
+
+
 @pytest.fixture(scope="module")
-def reference(tmp_path_factory, wf):
-    repo = _copy(tmp_path_factory.mktemp("pipeline") / "ref", wf)
-    wf.run_snakemake(repo, "--cores", "2", "report")
+def reference(wf):
+    repo = wf.build(*BACKGROUND_BUILDS["reference"])
     return repo, _results(repo, wf)
 
 
 @pytest.fixture(scope="module")
-def again(tmp_path_factory, wf) -> Path:
+def again(wf) -> Path:
     """A second, independent build: a fresh copy of the repository with the same config."""
-    repo = _copy(tmp_path_factory.mktemp("pipeline") / "again", wf)
-    wf.run_snakemake(repo, "--cores", "2", "report")
-    return repo
+    return wf.build(*BACKGROUND_BUILDS["again"])
 
 
 def _from_calibration_on(repo: Path, wf) -> list[tuple[str, list[str]]]:
