@@ -135,7 +135,9 @@ def test_committed_record_is_fresh_and_equals_a_fresh_computation(monkeypatch):
     settings, cal = _block()
     st = cr.status(settings, cal, cr.RECORD)
     assert st["fresh"], f"{cr.RECORD} is stale (changed: {st['changed']}); refresh: {cr.REFRESH}"
-    fresh = cr.compute(settings, cal, workers=2)  # the seeds in two processes (same numbers: the Makefile writes with 2)
+    # the seeds in two processes: independent cases, so the numbers do not depend on the process count
+    # (`make calibration` writes the record with 2, `rigenergy calibrate --write` with 1)
+    fresh = cr.compute(settings, cal, workers=2)
     committed = st["record"]["calibration"]
     drop = ("seconds",)
     assert {k: v for k, v in fresh.items() if k not in drop} == {k: v for k, v in committed.items() if k not in drop}
