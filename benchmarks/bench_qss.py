@@ -74,7 +74,8 @@ def main() -> list[dict]:
 
     rows.append(goal("QSS single 45 min @ 10 Hz (engine='compiled')", q, 1.5, reference=r,
                      ref_name="bare numpy road load", note=f"(process CPU ratio {cpu['compiled'] / cpu['ref']:.3f}: "
-                     f"two threads on a two-CPU machine; back-offs to one thread: {qss_driver._backoff['count']})"))
+                     f"two threads on a two-CPU machine; back-offs to one thread: {qss_driver._backoff['count']}; "
+                     f"helper left a full ring: {int(qss_driver._backoff['health'][0])})"))
 
     # ---- batch of 1000 at 1 Hz, only the battery's internal power, vs a loop of single calls
     c1 = c10.resampled(1.0)

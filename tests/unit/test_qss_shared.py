@@ -162,7 +162,7 @@ def test_either_thread_alone_gives_the_same_series(monkeypatch, boomer, boomer_r
             helper.join(60.0)
             assert done == [qk.RING]  # it filled the ring, and left when no slot came free
             assert ctl[qk.CTL_DONE + qk.RING - 1] == 1 and ctl[qk.CTL_DONE + qk.RING] == 0
-            assert claim[-1][0] == 1  # and said so (the next runs back off)
+            assert claim[-1][0] == 1  # and counted it
         qk.run_row_shared(*row)
     finally:
         qk.close_shared(ctl)
@@ -340,18 +340,6 @@ def test_a_run_that_waited_long_for_the_helper_backs_off(monkeypatch, boomer, sl
     assert calls == [1]
 
 
-def test_a_helper_that_left_a_full_ring_backs_off(monkeypatch):
-    """A helper that found the ring full and left (the caller was descheduled) raises its count:
-    the next BACKOFF_RUNS runs are serial."""
-    monkeypatch.setattr(worker, "available", lambda: True)
-    health = np.zeros(1, dtype=np.int64)
-    monkeypatch.setattr(drv, "_backoff", {"runs": 0, "seen": 0, "health": health, "count": 0})
-    assert drv._shared(2)
-    health[0] += 1  # as claim_chunks does when it leaves
-    assert [drv._shared(2) for _ in range(drv.BACKOFF_RUNS)] == [False] * drv.BACKOFF_RUNS
-    assert drv._shared(2) and drv._backoff["count"] == 1
-
-
 def test_the_first_shared_run_in_a_process_does_not_back_off(boomer, slope_route):
     """A fresh process: the first compiled run loads the shared functions (from the numba cache, or
     compiles them) while the helper only loads its code, so no back-off follows and the second run
@@ -376,7 +364,7 @@ a = simulate_qss(v, c, engine="compiled")
 done = threading.Event()
 submit(done.set, ())
 assert done.wait(600)
-assert drv._backoff["health"][0] == 0 and drv._backoff["runs"] == 0, drv._backoff
+assert drv._backoff["runs"] == 0, drv._backoff
 b = simulate_qss(v, c, engine="compiled")
 assert submitted[0] > 0 and submitted[-1] == 0, submitted  # warm-up (a closed run), then a real one
 assert all(np.array_equal(a.series[k], b.series[k]) for k in a.series)

@@ -16,16 +16,15 @@ from rigenergy.simulation import qss_kernel as kernel
 from rigenergy.simulation.qss_pack import _S, SERIES, _parameters, memo
 
 WAIT_LIMIT, BACKOFF_RUNS = 200_000, 50  # the caller's checks waiting (about 1 ms), and the serial runs then
-_backoff = {"runs": 0, "seen": 0, "health": np.zeros(1, dtype=np.int64), "count": 0}  # health[0]: helpers that
-# left a full ring; count: back-offs so far (the benchmark prints it)
+#: runs: serial runs left; count: back-offs so far; health[0]: helpers that left a full ring (the caller
+#: was slower for a while; not a back-off: the helper then only stops early). The benchmark prints both.
+_backoff = {"runs": 0, "count": 0, "health": np.zeros(1, dtype=np.int64)}
 
 
 def _shared(n_chunks: int) -> bool:
-    """Whether a run of ``n_chunks`` chunks is shared: not one chunk, nor for BACKOFF_RUNS runs after a
-    sign of a busy machine (a helper that found the ring full and left, a caller that waited WAIT_LIMIT
-    checks for the helper: one of the two threads was descheduled, and two threads then cost more)."""
-    if _backoff["health"][0] != _backoff["seen"]:
-        _backoff.update(runs=BACKOFF_RUNS, seen=int(_backoff["health"][0]), count=_backoff["count"] + 1)
+    """Whether a run of ``n_chunks`` chunks is shared: not one chunk, nor for BACKOFF_RUNS runs after
+    the caller waited WAIT_LIMIT checks for the helper's chunk (the helper's thread was descheduled:
+    the other core is busy, and two threads then cost more than one)."""
     if _backoff["runs"] > 0:
         _backoff["runs"] -= 1
         return False
