@@ -31,12 +31,10 @@ def _shared(n_chunks: int) -> bool:
     return n_chunks > 1 and worker.available() and not numba.config.DISABLE_JIT
 
 
-
-
 def _loaded() -> bool:
-    """Both functions of a shared run are loaded in this process. Before, a first call loads them
-    (from the numba cache, or compiles them): a helper started with it would find the ring full,
-    leave and make the next runs back off."""
+    """Both functions of a shared run are loaded in this process. Before, the first call loads them
+    (from the numba cache, or compiles them), so the first shared run is the caller's alone and the
+    helper only loads its part (a helper started with it would fill the ring for nothing)."""
     return all(getattr(f, "signatures", True) for f in (kernel.run_row_shared, kernel.claim_chunks))
 
 
