@@ -412,14 +412,19 @@ def _forward(p, shares, v_c, k0, k1, o, sa, cy, out, slot, r):
                 dst[i] = src[i]
 
 
+@numba.njit(cache=True, inline="always")
+def _start(p, status):  # the SOC recursion's start: the initial SOC (status[3]), no charge drawn (status[4])
+    status[3] = bat.coulomb_count_pct(p[P_SOC0_PCT], 0.0, p[P_CAPACITY_AH])
+    status[4] = 0.0
+
+
 @numba.njit(cache=True, _nrt=False, error_model="numpy")
 def run_row(r, p, shares, v_c, a_c, g_c, dt, bt, has_bms_soc, tc, mt, slot, forward, out, sa, cy, status):
     """Parameter set ``p`` (row ``r`` of the outputs) over the cycle, in chunks of the scratch's
     length, the three passes per chunk; ``status[:3]``: see :func:`_soc_pass`, zeros if the pack
     delivers."""
     n, size = v_c.shape[0], sa.shape[2]
-    status[3] = bat.coulomb_count_pct(p[P_SOC0_PCT], 0.0, p[P_CAPACITY_AH])
-    status[4] = 0.0
+    _start(p, status)
     for k0 in range(0, n, size):
         k1 = min(n, k0 + size)
         _independent(p, shares, v_c, a_c, g_c, k0, k1, k0, tc, mt, sa, cy, out, slot, r)
@@ -506,8 +511,7 @@ def run_row_shared(p, shares, v_c, a_c, g_c, dt, bt, has_bms_soc, tc, mt, slot, 
     ``ctl`` (possibly nobody); scratch ``sa``, ``cy`` of RING chunks (or of every chunk, if fewer)."""
     n = v_c.shape[0]
     n_chunks = (n + size - 1) // size
-    status[3] = bat.coulomb_count_pct(p[P_SOC0_PCT], 0.0, p[P_CAPACITY_AH])
-    status[4] = 0.0
+    _start(p, status)
     for c in range(n_chunks):
         while atomic.load_acquire(ctl, CTL_DONE + c) == 0:
             x = _try_claim(ctl, n_chunks)
