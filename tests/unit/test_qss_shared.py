@@ -123,11 +123,21 @@ def test_shared_run_equals_the_serial_kernel(monkeypatch, vehicles, cycles, help
     _wait_for_the_helper()
     assert not [r for r in caplog.records if r.name == worker.__name__], "a helper job failed"
     if -(-len(cycle.dt_s) // chunk) > 1:  # one chunk: the run is serial
-        assert len(helper_counts) == runs
-        if chunk == 64:
-            assert sum(helper_counts) > 0, "the helper never filled a chunk"
+        assert len(helper_counts) == runs  # every shared run gave the helper its job, none failed
     if case == "charge_limit":
         assert np.min(a.series["battery_current_A"]) == pytest.approx(-5.0 * vehicle.battery.cells_in_parallel)
+
+
+def test_the_helper_fills_chunks(monkeypatch, boomer, boomer_ramp, helper_counts):
+    """The helper does take part: on the 45-min duty in 64-interval chunks (422 chunks, about a
+    millisecond of the caller's work per run, longer than the helper's wake-up) it fills chunks in
+    some of 20 runs. (On a short cycle the caller may finish before the helper wakes, every time.)"""
+    monkeypatch.setattr(qk, "CHUNK", 64)
+    ref = _serial(monkeypatch, boomer, boomer_ramp)
+    for _ in range(20):
+        _assert_identical(ref, simulate_qss(boomer, boomer_ramp, engine="compiled"))
+    _wait_for_the_helper()
+    assert len(helper_counts) == 20 and sum(helper_counts) > 0, helper_counts
 
 
 def _shared_inputs(vehicle, cycle, size):
