@@ -7,7 +7,13 @@ import statistics
 import time
 from pathlib import Path
 
+from rigenergy._alloc import job_environment
+
 ROOT = Path(__file__).resolve().parents[1]
+# the environment of the command line and the rule jobs (numpy's BLAS on one thread, no huge pages),
+# for what the benchmarks run in their own process and start: set before numpy is imported (every
+# benchmark imports this module first; rigenergy._alloc imports nothing heavy)
+job_environment()
 
 
 def median_time(fn, repeat: int, warmup: int = 1) -> float:

@@ -14,6 +14,9 @@ constant-speed comparison) is shown too.
 
 from __future__ import annotations
 
+# first: _common sets the job environment before numpy is imported
+from _common import ROOT, exponent, goal, interleaved, median_time, report, save
+
 import numpy as np
 
 import statistics
@@ -22,7 +25,6 @@ import sys
 
 import yaml
 
-from _common import ROOT, exponent, goal, interleaved, median_time, report, save
 
 #: 1.9 km: climbs, descents and flats with speed limits (m, %, km/h)
 SECTIONS = [(300, 14, 8), (200, 0, 10), (250, -10, 8), (150, 5, 10), (300, -14, 8), (200, 0, 10), (300, 8, 10),

@@ -12,9 +12,11 @@ import subprocess
 import sys
 import time
 
+# first: _common sets the job environment before numpy is imported
+from _common import ROOT, cpu_time, exponent, goal, interleaved, median_time, report, save
+
 import numpy as np
 
-from _common import ROOT, cpu_time, exponent, goal, interleaved, median_time, report, save
 
 
 def main() -> list[dict]:

@@ -17,9 +17,11 @@ import tempfile
 import time
 from pathlib import Path
 
+# first: _common sets the job environment before numpy is imported
+from _common import ROOT, goal, median_time, report, save
+
 import numpy as np
 
-from _common import ROOT, goal, median_time, report, save
 
 sys.path.insert(0, str(ROOT / "tests"))
 sys.path.insert(0, str(ROOT / "tests" / "unit"))  # ingest_helpers.py lives beside the ingest tests

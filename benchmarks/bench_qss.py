@@ -21,10 +21,12 @@ import statistics
 import sys
 import tracemalloc
 
+# first: _common sets the job environment before numpy is imported
+from _common import ROOT, cpu_time, exponent, goal, interleaved, report, save
+
 import numpy as np
 import yaml
 
-from _common import ROOT, cpu_time, exponent, goal, interleaved, report, save
 
 KEEP = ("battery_internal_power_W",)
 

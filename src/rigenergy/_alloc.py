@@ -13,6 +13,23 @@ import ctypes
 import os
 import sys
 
+#: What the processes that run the study's work (the command line, and every rule job: the Snakefile
+#: sets them for the jobs it starts) ask of numpy where the variable is not set already
+#: (:func:`job_environment`). numpy reads both when it is imported, so they are set before. Measured on
+#: the discrepancy job of the shipped workflow (2-core VM, 2026-12-18, two runs each): 26.1-27.8 s of
+#: CPU and 20.8-21.4 s wall without them, 15.2-17.7 s and 14.8-17.3 s with them.
+JOB_ENVIRONMENT = {
+    # numpy's BLAS (OpenBLAS) on one thread: the study's matrix products are small (a log's samples
+    # against a few basis vectors), and OpenBLAS's idle threads busy-wait after every call on the
+    # other core, which the workflow's second job needs (perf: blas_thread_server, 22 % of the
+    # discrepancy job's samples); one thread also gives the same sums whatever the machine's core count
+    "OPENBLAS_NUM_THREADS": "1",
+    # no transparent huge pages for numpy's arrays (numpy asks for them on arrays of 4 MB and more):
+    # with them the kernel zeroed pages for about 4 s of the same job (clear_page_erms, 17 % of the
+    # samples; its system time 4.5-5.2 s, without them 0.4-0.5 s)
+    "NUMPY_MADVISE_HUGEPAGE": "0",
+}
+
 M_TRIM_THRESHOLD = -1
 M_MMAP_THRESHOLD = -3
 _MMAP_THRESHOLD_BYTES = 256 * 1024 * 1024
@@ -33,3 +50,13 @@ def tune() -> bool:
         ok = False
     applied = ok
     return applied
+
+
+def job_environment(environ=None) -> dict:
+    """Set the keys of :data:`JOB_ENVIRONMENT` that ``environ`` (default ``os.environ``) lacks; a value
+    the user set stays. Returns what was set. Takes effect for numpy in processes started afterwards,
+    and in this one if numpy is not imported yet."""
+    environ = os.environ if environ is None else environ
+    added = {k: v for k, v in JOB_ENVIRONMENT.items() if k not in environ}
+    environ.update(added)
+    return added

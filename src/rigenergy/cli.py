@@ -372,6 +372,7 @@ def build_parser(stage_commands: bool = True) -> argparse.ArgumentParser:
 
 
 def main(argv=None) -> int:
+    _alloc.job_environment()  # before numpy is imported (the commands import it lazily)
     argv = sys.argv[1:] if argv is None else list(argv)
     args = build_parser(stage_commands=argv[:1] == ["run"]).parse_args(argv)
     _alloc.tune()  # the command line asks for the allocator tuning; importing rigenergy never does

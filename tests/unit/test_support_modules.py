@@ -8,6 +8,7 @@ import json
 import os
 import subprocess
 import sys
+from pathlib import Path
 
 import numba
 import numpy as np
@@ -143,6 +144,38 @@ def test_importing_rigenergy_does_not_tune_the_allocator_but_tune_does():
     env["RIGENERGY_NO_MALLOPT"] = "1"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, check=True).stdout.split()
     assert out == ["False", "False", "False"]
+
+
+def test_job_environment_sets_what_is_unset_and_keeps_what_the_user_set():
+    from rigenergy._alloc import JOB_ENVIRONMENT, job_environment
+
+    env = {"OPENBLAS_NUM_THREADS": "4", "PATH": "/bin"}
+    added = job_environment(env)
+    assert env["OPENBLAS_NUM_THREADS"] == "4"  # the user's value stays
+    assert env["NUMPY_MADVISE_HUGEPAGE"] == "0" and added == {"NUMPY_MADVISE_HUGEPAGE": "0"}
+    assert env["PATH"] == "/bin"
+    assert job_environment(env) == {}  # nothing left to set
+    assert set(JOB_ENVIRONMENT) == {"OPENBLAS_NUM_THREADS", "NUMPY_MADVISE_HUGEPAGE"}
+
+
+def test_the_command_line_sets_the_job_environment_before_numpy_is_imported():
+    """In a fresh process the command line's job environment reaches numpy: its arrays get no huge
+    pages, and the processes it starts (calibration workers) inherit one BLAS thread."""
+    code = ("import os, sys\n"
+            "from rigenergy.cli import main\n"
+            "assert 'numpy' not in sys.modules\n"
+            "try:\n    main(['--help'])\nexcept SystemExit:\n    pass\n"
+            "from numpy._core import multiarray\n"
+            "print(os.environ['OPENBLAS_NUM_THREADS'], multiarray._get_madvise_hugepage())\n")
+    env = {k: v for k, v in os.environ.items() if k not in ("OPENBLAS_NUM_THREADS", "NUMPY_MADVISE_HUGEPAGE")}
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, check=True).stdout
+    assert out.split()[-2:] == ["1", "False"]
+
+
+def test_the_snakefile_sets_the_job_environment_before_its_rules():
+    text = (Path(__file__).resolve().parents[2] / "Snakefile").read_text(encoding="utf-8")
+    assert "job_environment(os.environ)" in text
+    assert text.index("job_environment(os.environ)") < text.index("include:")
 
 
 # ----------------------------------------------------------------------------- the report's assembly
