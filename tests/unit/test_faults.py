@@ -106,6 +106,36 @@ if kind == "child":
 """
 
 
+THREADS_JOB = """
+import os, sys
+from types import SimpleNamespace
+sys.path.insert(0, {src!r})
+if {early_numba!r}:
+    import numba
+from rigenergy.io.rule import start
+start(SimpleNamespace(log=[{log!r}], rule="demo", threads={threads!r}))
+import numba
+from rigenergy.numerics import worker
+print(numba.get_num_threads(), worker.available())
+"""
+
+
+@pytest.mark.parametrize("early_numba", [False, True])
+@pytest.mark.parametrize("threads", [1, 2])
+def test_rule_job_computes_on_the_threads_of_its_rule(tmp_path, threads, early_numba):
+    """numba's parallel kernels use the rule's threads (numba imported before start or after), and a
+    job of one thread does not start the QSS helper thread."""
+    script = tmp_path / "job.py"
+    script.write_text(THREADS_JOB.format(src=str(SRC), log=str(tmp_path / "job.log"), threads=threads,
+                                         early_numba=early_numba))
+    env = {k: v for k, v in os.environ.items() if k not in ("NUMBA_NUM_THREADS", "RIGENERGY_THREADS")}
+    out = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, timeout=120, env=env,
+                         check=True).stdout.split()
+    assert out[0] == str(min(threads, os.cpu_count() or 1))
+    if threads == 1:
+        assert out[1] == "False"
+
+
 def run_job(tmp_path, kind):
     log = tmp_path / "job.log"
     script = tmp_path / "job.py"

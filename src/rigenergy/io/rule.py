@@ -100,7 +100,8 @@ def die_with_parent() -> bool:
 
 def start(smk) -> logging.Logger:
     """Set up a rule job: logging (INFO and up), warnings and stderr to ``smk.log[0]``, allocator
-    tuned, fault handling installed (module docstring)."""
+    tuned, fault handling installed (module docstring), the job's threads those of its rule
+    (:func:`job_threads`)."""
     log_path = str(smk.log[0])
     Path(f"{log_path}.traceback").unlink(missing_ok=True)
     logging.basicConfig(filename=log_path, filemode="w", level=logging.INFO,
@@ -112,7 +113,28 @@ def start(smk) -> logging.Logger:
         signal.signal(signal.SIGTERM, _terminate)
     die_with_parent()
     _alloc.tune()
+    job_threads(getattr(smk, "threads", None))
     return logging.getLogger(f"rigenergy.rule.{smk.rule}")
+
+
+def job_threads(threads) -> None:
+    """The job computes on the cores Snakemake gave it (the rule's ``threads:``, 1 unless it says
+    more, scaled down to ``--cores``): numba's parallel kernels use that many threads, and with one
+    the compiled QSS engine's helper thread is off (``RIGENERGY_THREADS=1``). Otherwise a job of one
+    thread beside another job ran two threads on two cores, e.g. the estimation's GA (the same
+    numbers on one thread; its CPU time 5.0-5.1 s on two threads, 4.5 s on one). None (a caller that
+    is not Snakemake): nothing changes."""
+    if threads is None:
+        return
+    n = max(1, int(threads))
+    if "numba" in sys.modules:  # imported with the job's library modules: its thread pool is up
+        import numba
+
+        numba.set_num_threads(min(n, numba.config.NUMBA_NUM_THREADS))
+    else:  # read when numba is imported
+        os.environ["NUMBA_NUM_THREADS"] = str(n)
+    if n == 1:
+        os.environ.setdefault("RIGENERGY_THREADS", "1")
 
 
 def threading_main() -> bool:
