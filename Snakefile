@@ -15,7 +15,7 @@ from rigenergy._alloc import job_environment
 min_version("9.0")
 
 # numpy's BLAS on one thread and no huge pages for its arrays, in every job this run starts, unless
-# set already (rigenergy._alloc.JOB_ENVIRONMENT says why: about 9 s of CPU less in a clean run)
+# set already (rigenergy._alloc.JOB_ENVIRONMENT says why; about 5 s of CPU less in a clean run)
 job_environment(os.environ)
 
 
