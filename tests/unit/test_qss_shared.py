@@ -98,9 +98,12 @@ def helper_counts(monkeypatch):
 
 def _always_shared(monkeypatch):
     """The shared run for every single run of the test: also on a one-CPU machine, and without the
-    back-off after a run that waited long for the helper (a loaded machine)."""
+    back-off after a run that waited long for the helper (a loaded machine), neither a new one nor
+    one left pending by an earlier test's compiled runs (a CI run under load failed so: the first
+    four cases' 24 runs were all serial)."""
     monkeypatch.setattr(worker, "available", lambda: True)
     monkeypatch.setattr(drv, "BACKOFF_RUNS", 0)
+    monkeypatch.setattr(drv, "_backoff", dict(drv._backoff, runs=0))
 
 
 def _wait_for_the_helper(timeout_s=30.0):
