@@ -6,8 +6,6 @@
 # The study is configured in config/config.yaml; the library (src/rigenergy) does the work and
 # the rule scripts in workflow/scripts are thin adapters.
 
-import os
-
 from snakemake.utils import min_version
 
 from rigenergy._alloc import job_environment
@@ -16,7 +14,7 @@ min_version("9.0")
 
 # numpy's BLAS on one thread and no huge pages for its arrays, in every job this run starts, unless
 # set already (rigenergy._alloc.JOB_ENVIRONMENT says why; about 5 s of CPU less in a clean run)
-job_environment(os.environ)
+job_environment()
 
 
 configfile: "config/config.yaml"

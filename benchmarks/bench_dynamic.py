@@ -18,7 +18,6 @@ from _common import ROOT, cpu_time, exponent, goal, interleaved, median_time, re
 import numpy as np
 
 
-
 def main() -> list[dict]:
     import numba
 

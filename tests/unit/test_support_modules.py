@@ -8,7 +8,6 @@ import json
 import os
 import subprocess
 import sys
-from pathlib import Path
 
 import numba
 import numpy as np
@@ -173,9 +172,11 @@ def test_the_command_line_sets_the_job_environment_before_numpy_is_imported():
 
 
 def test_the_snakefile_sets_the_job_environment_before_its_rules():
-    text = (Path(__file__).resolve().parents[2] / "Snakefile").read_text(encoding="utf-8")
-    assert "job_environment(os.environ)" in text
-    assert text.index("job_environment(os.environ)") < text.index("include:")
+    from conftest import REPO
+
+    text = (REPO / "Snakefile").read_text(encoding="utf-8")
+    assert "job_environment()" in text
+    assert text.index("job_environment()") < text.index("include:")
 
 
 # ----------------------------------------------------------------------------- the report's assembly
