@@ -67,6 +67,44 @@ def test_select_is_where_for_arrays_and_a_branch_in_compiled_code():
     assert f(3.0) == 3.0 and f(-1.0) == 0.0
 
 
+def test_fma_is_one_rounding_in_compiled_code_and_two_in_numpy():
+    """(1 + 2^-27)(1 - 2^-27) - 1 is exactly -2^-54: the fused multiply-add gives it, the product
+    rounded first gives 0 (the product rounds to 1)."""
+    from rigenergy.numerics.fma import fma
+    from rigenergy.numerics.jit import register
+    register()
+    a, b, c = 1.0 + 2.0 ** -27, 1.0 - 2.0 ** -27, -1.0
+
+    @numba.njit
+    def f(a, b, c):
+        return fma(a, b, c)
+
+    assert f(a, b, c) == -(2.0 ** -54)
+    assert fma(a, b, c) == 0.0
+    assert np.array_equal(fma(np.array([a, 2.0]), np.array([b, 3.0]), c), [0.0, 5.0])  # numpy: elementwise
+    assert f(2.0, 3.0, 1.0) == 7.0
+
+
+def test_interp_segments_is_np_interp_to_within_rounding_inside_outside_at_knots_and_for_nan():
+    from rigenergy.numerics.interp import interp_segments, segment_table
+    from rigenergy.numerics.jit import register
+    register()
+    xp = np.array([0.0, 5.0, 10.0, 30.0, 60.0, 90.0, 100.0])
+    fp = np.array([2.9, 3.1, 3.2, 3.25, 3.3, 3.45, 3.6])
+    knots, a, b = segment_table(xp, fp)
+    assert len(a) == len(b) == len(xp) + 1 and b[0] == b[-1] == 0.0
+
+    @numba.njit
+    def f(x, scale):
+        return interp_segments(x, knots, a, b, scale)
+
+    rng = np.random.default_rng(7)
+    xs = np.concatenate([rng.uniform(-20.0, 120.0, 500), xp, [-1e9, 1e9]])
+    for x in xs:
+        assert f(x, 96.0) == pytest.approx(96.0 * np.interp(x, xp, fp), rel=4e-16, abs=0.0), x
+    assert np.isnan(f(np.nan, 96.0))
+
+
 # ----------------------------------------------------------------------------- schema validation
 SCHEMA = {"type": "object", "additionalProperties": False,
           "properties": {"gravity_mps2": {"type": "number", "exclusiveMinimum": 0, "default": 9.80665},

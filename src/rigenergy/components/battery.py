@@ -23,6 +23,7 @@ import numpy as np
 from rigenergy.numerics.jit import jitable
 
 from rigenergy.errors import BatteryLimitError
+from rigenergy.numerics.fma import fma
 from rigenergy.numerics.interp import bilinear, interp
 from rigenergy.units import S_PER_H
 
@@ -104,8 +105,10 @@ def current_from_power_A(p_W, ocv, r_ohm, where: str = ""):
 
 @jitable
 def power_discriminant(p_W, ocv, r_ohm):
-    """OCV^2 - 4 R P: the discriminant of R I^2 - OCV I + P = 0 (negative beyond the power limit)."""
-    return ocv * ocv - 4.0 * r_ohm * p_W
+    """OCV^2 - 4 R P: the discriminant of R I^2 - OCV I + P = 0 (negative beyond the power limit);
+    one fused multiply-add in the compiled kernels (on the SOC recursion's path), the same
+    expression in numpy (``a + (-b)`` is ``a - b`` exactly)."""
+    return fma(ocv, ocv, r_ohm * (-4.0 * p_W))  # (R after the power: R is on the recursion's path)
 
 
 @jitable

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from rigenergy.numerics.fma import fma
 from rigenergy.numerics.jit import jitable, on_register
 
 
@@ -71,6 +72,37 @@ def interp_scalar(x, xp, fp):
         if np.isnan(res) and fp[j] == fp[j + 1]:
             res = fp[j] * 1.0
     return res
+
+
+def segment_table(xp, fp) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``np.interp(x, xp, fp)`` as straight lines: (knots ``xp``, intercepts ``a``, slopes ``b``) with
+    ``np.interp(x, xp, fp) = a[j] + b[j] x`` on segment ``j`` = the number of knots <= x, which
+    :func:`interp_segments` evaluates. Segments 0 and ``len(xp)`` are the constant ends (np.interp's
+    clamping); ``xp`` increasing, at least two knots."""
+    xp = np.asarray(xp, dtype=float)
+    fp = np.asarray(fp, dtype=float)
+    slope = np.diff(fp) / np.diff(xp)
+    b = np.concatenate(([0.0], slope, [0.0]))
+    a = np.concatenate(([fp[0]], fp[:-1] - slope * xp[:-1], [fp[-1]]))
+    return np.ascontiguousarray(xp), a, b
+
+
+@jitable
+def interp_segments(x, knots, a, b, scale):
+    """``scale * np.interp(x, xp, fp)`` for one float ``x`` from :func:`segment_table`'s lines, as
+    one fused multiply-add on ``x`` (:func:`rigenergy.numerics.fma.fma`): the shortest path from
+    ``x`` to the value, for a serial recursion through the table (the compiled quasi-static
+    engine's SOC). Equal to :func:`interp_scalar` to within rounding (not bit for bit: the
+    intercept form rounds differently); NaN gives NaN."""
+    lo = 0
+    hi = knots.shape[0]
+    while lo < hi:  # the number of knots <= x (0 below the table, len(knots) at or above its end)
+        mid = (lo + hi) >> 1
+        if x >= knots[mid]:
+            lo = mid + 1
+        else:
+            hi = mid
+    return fma(scale * b[lo], x, scale * a[lo])
 
 
 def interp(x, xp, fp):

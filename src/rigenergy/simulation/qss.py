@@ -451,7 +451,9 @@ def _series(st: _State, keep=None) -> dict:
 def _kept(keep) -> tuple:
     """The series a result holds, in :data:`SERIES_NAMES` order: all of them, or the ``keep`` ones
     (both engines; an unknown name raises)."""
-    names = SERIES_NAMES if keep is None else tuple(keep)
+    if keep is None:
+        return SERIES_NAMES
+    names = tuple(keep)
     unknown = [k for k in names if k not in SERIES_NAMES]
     if unknown:
         raise KeyError(f"simulate_qss(keep=...): unknown series {unknown}; expected some of {sorted(SERIES_NAMES)}")

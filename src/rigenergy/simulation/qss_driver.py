@@ -31,11 +31,31 @@ def _shared(n_chunks: int) -> bool:
     return n_chunks > 1 and worker.available() and not numba.config.DISABLE_JIT
 
 
+_state = {"loaded": False}
+
+
 def _loaded() -> bool:
     """Both functions of a shared run are loaded in this process. Before, the first call loads them
     (from the numba cache, or compiles them), so the first shared run is the caller's alone and the
-    helper only loads its part (a helper started with it would fill the ring for nothing)."""
-    return all(getattr(f, "signatures", True) for f in (kernel.run_row_shared, kernel.claim_chunks))
+    helper only loads its part (a helper started with it would fill the ring for nothing). Once
+    true it stays so (asking numba costs about 15 us a run)."""
+    if not _state["loaded"]:
+        _state["loaded"] = all(getattr(f, "signatures", True) for f in (kernel.run_row_shared, kernel.claim_chunks))
+    return _state["loaded"]
+
+
+def _plan(stage_names, names) -> tuple:
+    """(slot: the row of the output array that each kernel series goes to, -1 if not kept;
+    [(name, its row, or -1 if the kernel does not write it)] in ``names`` order) for a run
+    returning ``names`` (stage losses under their stage names). Made once per vehicle and names."""
+    stage_key = {f"loss_{s}_W": f"loss_stage{i + 1}_W" for i, s in enumerate(stage_names)}
+    wanted = [stage_key.get(k, k) for k in names]
+    kernel_names = [k for k in wanted if k in _S]
+    slot = np.full(len(SERIES), -1, dtype=np.int64)
+    for j, k in enumerate(kernel_names):
+        slot[_S[k]] = j
+    rows = [(k, kernel_names.index(w) if w in _S else -1) for k, w in zip(names, wanted)]
+    return slot, len(kernel_names), rows
 
 
 def run(vehicle, cycle_arrays, cycle_name, n_batch, names, forward: bool, temperature_C, soc0_pct):
@@ -53,14 +73,9 @@ def run(vehicle, cycle_arrays, cycle_name, n_batch, names, forward: bool, temper
                                                                                           soc0_pct))
     else:
         P, shares, bt, has_bms_soc, tc, mt, extra = _parameters(vehicle, n, temperature_C, soc0_pct)
-    stage_key = {f"loss_{s}_W": f"loss_stage{i + 1}_W" for i, s in enumerate(extra["stage_names"])}
-    wanted = [stage_key.get(k, k) for k in names]
-    kernel_names = [k for k in wanted if k in _S]
-    slot = np.full(len(SERIES), -1, dtype=np.int64)
-    for j, k in enumerate(kernel_names):
-        slot[_S[k]] = j
+    slot, n_out, rows = memo(vehicle, ("plan", tuple(names)), lambda: _plan(extra["stage_names"], names))
     v_c, a_c, g_c, dt = (np.ascontiguousarray(x, dtype=float) for x in cycle_arrays)
-    out = np.empty((len(kernel_names), n, len(v_c)))
+    out = np.empty((n_out, n, len(v_c)))
     status = np.zeros((n, 7))
     size = max(1, min(kernel.CHUNK, len(v_c)))
     n_chunks = -(-len(v_c) // size)
@@ -92,8 +107,7 @@ def run(vehicle, cycle_arrays, cycle_name, n_batch, names, forward: bool, temper
             f"battery cannot deliver {p_W / 1e3:.1f} kW in cycle '{cycle_name}' (interval {int(k) - 1}): the "
             f"OCV-R limit OCV^2/(4R) is {p_max / 1e3:.1f} kW; use a larger pack or less power")
     series = {}
-    for k, w in zip(names, wanted):
-        if w in _S:
-            a = out[kernel_names.index(w)]
-            series[k] = a[0] if n_batch is None else a
+    for k, j in rows:
+        if j >= 0:
+            series[k] = out[j, 0] if n_batch is None else out[j]
     return series, extra

@@ -33,7 +33,8 @@ from rigenergy.components.chassis import (aerodynamic_force_N, grade_force_N, ro
                                           wheel_force_N)
 from rigenergy.components.power_electronics import dc_power_W
 from rigenergy.numerics import atomic, jit
-from rigenergy.numerics.interp import interp_scalar
+from rigenergy.numerics.fma import fma
+from rigenergy.numerics.interp import interp_segments
 from rigenergy.simulation.dynamic_kernel import _bilinear
 from rigenergy.simulation.qss_pack import PARAMS, SERIES
 from rigenergy.units import S_PER_H
@@ -102,9 +103,11 @@ def _bisect_torque(lo, hi, w, target, p, mt):
 
 @numba.njit(cache=True, inline="always")
 def _battery_at(soc, p, bt):
-    """(OCV, R) of the pack at ``soc`` (:func:`battery.ocv_V`, :func:`battery.resistance_function`)."""
-    ocv = p[P_N_SERIES] * interp_scalar(soc, bt[0], bt[1])
-    rr = p[P_R_FACTOR] * interp_scalar(soc, bt[2], bt[3])
+    """(OCV, R) of the pack at ``soc`` (:func:`battery.ocv_V`, :func:`battery.resistance_function`),
+    each one fused multiply-add on ``soc`` from the tables' lines (:func:`interp_segments`: this
+    is the SOC recursion's path)."""
+    ocv = interp_segments(soc, bt[7], bt[8], bt[9], p[P_N_SERIES])
+    rr = interp_segments(soc, bt[10], bt[11], bt[12], p[P_R_FACTOR])
     return ocv, rr
 
 
@@ -316,7 +319,7 @@ def _soc_pass(p, nb, v_c, dt, k0, k1, o, bt, has_bms_soc, mt, sa, cy, out, slot,
             status[2] = bat.max_power_W(ocv, rr)
             return False
         cur = bat.current_at_discriminant_A(p_bat, ocv, disc)
-        charge = charge + cur * dt[k]
+        charge = fma(cur, dt[k], charge)
         soc_end = bat.coulomb_count_pct(soc0, charge, cap)
         if slot[S_BATTERY_CURRENT_EXCEEDED] >= 0:
             i_lo, i_hi = _limits_at(soc, ocv, rr, p, bt, has_bms_soc)
@@ -329,7 +332,7 @@ def _soc_pass(p, nb, v_c, dt, k0, k1, o, bt, has_bms_soc, mt, sa, cy, out, slot,
         _put(out, slot, S_BATTERY_OCV_V, r, k, ocv)
         _put(out, slot, S_SOC_PCT, r, k, soc)
         _put(out, slot, S_SOC_END_PCT, r, k, soc_end)
-        soc = soc0 + charge * per_As  # (a multiplication: shorter than soc_end's division on the serial path)
+        soc = fma(charge, per_As, soc0)  # (one fused multiply-add: shorter than soc_end's division on the path)
     status[3] = soc
     status[4] = charge
     return True

@@ -12,6 +12,7 @@ import numpy as np
 
 from rigenergy.components import battery as bat
 from rigenergy.components import torque_converter as tcm
+from rigenergy.numerics.interp import segment_table
 
 # per-row parameter columns (one row per parameter set of a batch)
 PARAMS = ("mass_kg", "rolling_resistance", "air_density_kgm3", "frontal_area_m2", "drag_coefficient",
@@ -121,7 +122,9 @@ def _parameters(vehicle, n: int, temperature_C, soc0_pct):
         P[:, _P[name]] = _column(value)
     has_bms_soc = b.bms_soc_pct is not None
     bms = (b.bms_soc_pct, b.bms_charge_soc_factor, b.bms_discharge_soc_factor) if has_bms_soc else (dummy,) * 3
-    bt = tuple(np.ascontiguousarray(x, dtype=float) for x in (b.ocv_soc_pct, b.ocv_cell_V, r_soc, r_col) + bms)
+    # (the SOC recursion reads the OCV and R tables as lines: bt[7:10], bt[10:13], numerics.interp.segment_table)
+    lines = segment_table(b.ocv_soc_pct, b.ocv_cell_V) + segment_table(r_soc, r_col)
+    bt = tuple(np.ascontiguousarray(x, dtype=float) for x in (b.ocv_soc_pct, b.ocv_cell_V, r_soc, r_col) + bms + lines)
     ts, tt, tz = emap.kernel_arrays()
     mt = (np.ascontiguousarray(ts, dtype=float), np.ascontiguousarray(tt, dtype=float),
           np.ascontiguousarray(tz, dtype=float), np.arange(len(ts)) * 1.0, np.arange(len(tt)) * 1.0,
