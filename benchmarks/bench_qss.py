@@ -107,7 +107,8 @@ def main() -> list[dict]:
     simulate_qss(vb, c1)
     peak_all = tracemalloc.get_traced_memory()[1] / 1e9
     tracemalloc.stop()
-    rows.append(report("  (for comparison: every series kept, peak GB)", peak_all, None))
+    print(f"  (for comparison: every series kept, peak {peak_all:.3f} GB)", flush=True)
+    rows.append({"benchmark": "  (for comparison: every series kept, peak GB)", "peak_GB": peak_all})
 
     # ---- scaling: cycle length and batch size from 100 to 1000
     def cycle_of(n_s):
