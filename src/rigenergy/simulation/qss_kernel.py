@@ -106,8 +106,8 @@ def _battery_at(soc, p, bt):
     """(OCV, R) of the pack at ``soc`` (:func:`battery.ocv_V`, :func:`battery.resistance_function`),
     each one fused multiply-add on ``soc`` from the tables' lines (:func:`interp_segments`: this
     is the SOC recursion's path)."""
-    ocv = interp_segments(soc, bt[7], bt[8], bt[9], p[P_N_SERIES])
-    rr = interp_segments(soc, bt[10], bt[11], bt[12], p[P_R_FACTOR])
+    ocv = interp_segments(soc, bt[0], bt[1], bt[2], p[P_N_SERIES])
+    rr = interp_segments(soc, bt[3], bt[4], bt[5], p[P_R_FACTOR])
     return ocv, rr
 
 
@@ -117,7 +117,7 @@ def _limits_at(soc, ocv, rr, p, bt, has_bms_soc):
     fc = p[P_FC_TEMPERATURE]
     fd = p[P_FD_TEMPERATURE]
     if has_bms_soc:
-        fc, fd = bat.bms_soc_factors(fc, fd, soc, bt[4], bt[5], bt[6])
+        fc, fd = bat.bms_soc_factors(fc, fd, soc, bt[6], bt[7], bt[8])
     return bat.pack_current_limits_A(ocv, rr, fc, fd, p[P_N_SERIES], p[P_N_PARALLEL], p[P_I_DISCHARGE_CELL_A],
                                      p[P_I_CHARGE_CELL_A], p[P_U_MIN_CELL_V], p[P_U_MAX_CELL_V])
 
@@ -127,7 +127,7 @@ def _charge_limit_at(soc, ocv, rr, p, bt, has_bms_soc):
     """I_min of :func:`_limits_at` alone."""
     fc = p[P_FC_TEMPERATURE]
     if has_bms_soc:
-        fc, _ = bat.bms_soc_factors(fc, 1.0, soc, bt[4], bt[5], bt[6])
+        fc, _ = bat.bms_soc_factors(fc, 1.0, soc, bt[6], bt[7], bt[8])
     return bat.pack_charge_limit_A(ocv, rr, fc, p[P_N_SERIES], p[P_N_PARALLEL], p[P_I_CHARGE_CELL_A],
                                    p[P_U_MAX_CELL_V])
 

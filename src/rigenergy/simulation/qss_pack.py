@@ -122,9 +122,10 @@ def _parameters(vehicle, n: int, temperature_C, soc0_pct):
         P[:, _P[name]] = _column(value)
     has_bms_soc = b.bms_soc_pct is not None
     bms = (b.bms_soc_pct, b.bms_charge_soc_factor, b.bms_discharge_soc_factor) if has_bms_soc else (dummy,) * 3
-    # (the SOC recursion reads the OCV and R tables as lines: bt[7:10], bt[10:13], numerics.interp.segment_table)
+    # bt: the cell OCV and the pack's R column as lines (knots, intercepts, slopes: numerics.interp.segment_table),
+    # then the BMS's SOC table (knots, charge and discharge factors)
     lines = segment_table(b.ocv_soc_pct, b.ocv_cell_V) + segment_table(r_soc, r_col)
-    bt = tuple(np.ascontiguousarray(x, dtype=float) for x in (b.ocv_soc_pct, b.ocv_cell_V, r_soc, r_col) + bms + lines)
+    bt = tuple(np.ascontiguousarray(x, dtype=float) for x in lines + bms)
     ts, tt, tz = emap.kernel_arrays()
     mt = (np.ascontiguousarray(ts, dtype=float), np.ascontiguousarray(tt, dtype=float),
           np.ascontiguousarray(tz, dtype=float), np.arange(len(ts)) * 1.0, np.arange(len(tt)) * 1.0,
