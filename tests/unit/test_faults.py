@@ -103,6 +103,17 @@ if kind == "sleep":
 if kind == "child":
     print(os.getpid(), flush=True)
     time.sleep(60)
+if kind == "finaliser":
+    import signal
+    class Victim:
+        def __del__(self):
+            os.kill(os.getpid(), signal.SIGTERM)
+            for _ in range(1000):  # the handler runs here, inside the finaliser
+                pass
+    Victim()  # collected at once
+    for _ in range(100):
+        time.sleep(0.01)
+    print("survived", flush=True)
 """
 
 
@@ -177,6 +188,14 @@ def test_rule_job_sigterm_removes_its_temporaries(tmp_path):
     proc.send_signal(signal.SIGTERM)
     assert proc.wait(timeout=30) == 128 + signal.SIGTERM
     assert not list(tmp_path.glob(".out.txt.*")) and not (tmp_path / "out.txt").exists()
+
+
+def test_rule_job_sigterm_inside_a_finaliser_still_ends_the_job(tmp_path):
+    """The handler's SystemExit raised inside a ``__del__`` is dropped by Python ("Exception ignored
+    in"); the job must end all the same (a DDP job killed with Snakemake had run on to its end)."""
+    proc, log = run_job(tmp_path, "finaliser")
+    assert proc.returncode == 128 + signal.SIGTERM, (proc.stdout, log.read_text())
+    assert "survived" not in proc.stdout
 
 
 def _alive(pid: int) -> bool:

@@ -13,6 +13,8 @@ the job's fault handling (docs/reliability.md):
 - any other exception (a bug) ends the job with exit status 1, its traceback in the rule log and
   one line on the console;
 - SIGTERM raises :class:`SystemExit` in the job, so its atomic writes remove their temporaries;
+  raised inside a finaliser, where Python drops it, it is raised again (:func:`_unraisable`), and a
+  job still alive :data:`TERMINATE_GRACE_S` after SIGTERM ends without its clean-up;
 - on Linux the job asks the kernel for SIGTERM when Snakemake dies (``PR_SET_PDEATHSIG``): a
   Snakemake killed with SIGKILL leaves no orphaned job behind.
 """
@@ -75,8 +77,40 @@ def _excepthook(log_path: str, rule: str):
     return hook
 
 
+#: Seconds a job may take to end after SIGTERM before it is ended without its clean-up (a backstop).
+TERMINATE_GRACE_S = 10
+#: Seconds after a dropped SystemExit (:func:`_unraisable`) that it is raised again.
+_RETRY_S = 0.005
+_terminating = {"signum": 0, "hook": None}
+
+
 def _terminate(signum, frame):  # noqa: ARG001 (signal handler signature)
-    raise SystemExit(128 + signum)
+    if not _terminating["signum"]:
+        _terminating["signum"] = signum
+        import threading
+
+        threading.Thread(target=_backstop, args=(128 + signum,), name="rigenergy-terminate", daemon=True).start()
+    raise SystemExit(128 + _terminating["signum"])
+
+
+def _backstop(status: int) -> None:
+    import time
+
+    time.sleep(TERMINATE_GRACE_S)
+    os._exit(status)
+
+
+def _unraisable(args) -> None:
+    """``sys.unraisablehook`` of a job: the SystemExit of :func:`_terminate` raised inside a
+    finaliser (a ``__del__``, a weakref callback: the handler runs wherever the main thread is)
+    is printed and dropped by Python, and the job would run on to its end (measured: a DDP job
+    killed with Snakemake wrote every case). It is raised again a moment later (SIGALRM, handled
+    by :func:`_terminate`), in the job's own code; anything else goes to the previous hook."""
+    if _terminating["signum"] and isinstance(args.exc_value, SystemExit) and threading_main():
+        signal.signal(signal.SIGALRM, _terminate)
+        signal.setitimer(signal.ITIMER_REAL, _RETRY_S)
+        return
+    (_terminating["hook"] or sys.__unraisablehook__)(args)
 
 
 def die_with_parent() -> bool:
@@ -111,6 +145,9 @@ def start(smk) -> logging.Logger:
     sys.excepthook = _excepthook(log_path, smk.rule)
     if threading_main():
         signal.signal(signal.SIGTERM, _terminate)
+        if sys.unraisablehook is not _unraisable:
+            _terminating["hook"] = sys.unraisablehook
+            sys.unraisablehook = _unraisable
     die_with_parent()
     _alloc.tune()
     job_threads(getattr(smk, "threads", None))
