@@ -38,6 +38,21 @@ def bilinear(x_grid: np.ndarray, y_grid: np.ndarray, z: np.ndarray, x, y) -> np.
 
 
 @jitable
+def knots_at_or_below(x, xp):
+    """How many knots of the increasing ``xp`` are <= ``x`` (bisection; 0 for NaN): the segment of
+    ``x`` for :func:`interp_scalar` and :func:`interp_segments`."""
+    lo = 0
+    hi = xp.shape[0]
+    while lo < hi:
+        mid = (lo + hi) >> 1
+        if x >= xp[mid]:
+            lo = mid + 1
+        else:
+            hi = mid
+    return lo
+
+
+@jitable
 def interp_scalar(x, xp, fp):
     """``np.interp(x, xp, fp)`` for one float ``x`` inside compiled kernels, bit for bit.
 
@@ -54,15 +69,7 @@ def interp_scalar(x, xp, fp):
         return fp[n - 1] * 1.0
     if x < xp[0]:
         return fp[0] * 1.0
-    lo = 0
-    hi = n
-    while lo < hi:  # the largest j with xp[j] <= x (what numpy's search with a guess returns)
-        mid = (lo + hi) >> 1
-        if x >= xp[mid]:
-            lo = mid + 1
-        else:
-            hi = mid
-    j = lo - 1
+    j = knots_at_or_below(x, xp) - 1  # the largest j with xp[j] <= x (what numpy's search with a guess returns)
     if j == n - 1 or xp[j] == x:
         return fp[j] * 1.0
     slope = (fp[j + 1] - fp[j]) / (xp[j + 1] - xp[j])
@@ -94,15 +101,8 @@ def interp_segments(x, knots, a, b, scale):
     ``x`` to the value, for a serial recursion through the table (the compiled quasi-static
     engine's SOC). Equal to :func:`interp_scalar` to within rounding (not bit for bit: the
     intercept form rounds differently); NaN gives NaN."""
-    lo = 0
-    hi = knots.shape[0]
-    while lo < hi:  # the number of knots <= x (0 below the table, len(knots) at or above its end)
-        mid = (lo + hi) >> 1
-        if x >= knots[mid]:
-            lo = mid + 1
-        else:
-            hi = mid
-    return fma(scale * b[lo], x, scale * a[lo])
+    j = knots_at_or_below(x, knots)  # 0 below the table (and for NaN), len(knots) at or above its end
+    return fma(scale * b[j], x, scale * a[j])
 
 
 def interp(x, xp, fp):
