@@ -114,6 +114,16 @@ if kind == "finaliser":
     for _ in range(100):
         time.sleep(0.01)
     print("survived", flush=True)
+if kind == "swallow":
+    import rigenergy.io.rule as rule
+    rule.TERMINATE_GRACE_S = 0.5
+    print("ready", flush=True)
+    try:
+        time.sleep(60)
+    except SystemExit:  # code that swallows the exit
+        pass
+    time.sleep(60)
+    print("survived", flush=True)
 """
 
 
@@ -196,6 +206,18 @@ def test_rule_job_sigterm_inside_a_finaliser_still_ends_the_job(tmp_path):
     proc, log = run_job(tmp_path, "finaliser")
     assert proc.returncode == 128 + signal.SIGTERM, (proc.stdout, log.read_text())
     assert "survived" not in proc.stdout
+
+
+def test_rule_job_that_swallows_the_sigterm_exit_ends_after_the_grace_period(tmp_path):
+    """The backstop: a job whose code catches the SystemExit of SIGTERM and runs on is ended
+    TERMINATE_GRACE_S later (0.5 s here) with the SIGTERM status."""
+    script = tmp_path / "job.py"
+    script.write_text(JOB.format(src=str(SRC), log=str(tmp_path / "job.log"), kind="swallow", out=""))
+    proc = subprocess.Popen([sys.executable, str(script)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    assert proc.stdout.readline().strip() == "ready"
+    proc.send_signal(signal.SIGTERM)
+    assert proc.wait(timeout=30) == 128 + signal.SIGTERM
+    assert "survived" not in proc.stdout.read()
 
 
 def _alive(pid: int) -> bool:
